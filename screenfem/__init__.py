@@ -1,0 +1,56 @@
+"""screenfem: anomalous screening in granular solids, computable and testable.
+
+Closed-form profiles, curved high-order finite elements (scikit-fem + gmsh)
+and a numba DEM of frictional disks, meeting at the radial displacement
+profile. The public API is flat; see ``__all__``.
+"""
+
+from importlib.metadata import PackageNotFoundError, version
+
+from ._exceptions import NearResonanceWarning, ResonanceError
+from .analytic import (
+    RadialField,
+    bessel_resonances,
+    kappa_from_mu,
+    kappa_tilde_from_mu,
+    lam_from_poisson,
+    mu_from_kappa,
+    mu_from_kappa_tilde,
+    poisson_from_lam,
+    radial_displacement,
+    radial_displacement_derivative,
+    resonance_amplification,
+)
+
+from .geometry import Annulus
+from .meshing import mesh_geometry
+from .solution import ErrorNorms, Solution, errors
+from .solve import solve
+
+try:
+    __version__ = version("screenfem")
+except PackageNotFoundError:  # running from a source tree without installation
+    __version__ = "0+unknown"
+
+__all__ = [
+    "Annulus",
+    "ErrorNorms",
+    "NearResonanceWarning",
+    "RadialField",
+    "ResonanceError",
+    "__version__",
+    "bessel_resonances",
+    "kappa_from_mu",
+    "kappa_tilde_from_mu",
+    "lam_from_poisson",
+    "mu_from_kappa",
+    "mu_from_kappa_tilde",
+    "poisson_from_lam",
+    "radial_displacement",
+    "radial_displacement_derivative",
+    "resonance_amplification",
+    "solve",
+    "errors",
+    "mesh_geometry",
+    "Solution",
+]

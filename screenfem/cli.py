@@ -1,0 +1,64 @@
+"""Command line: ``screenfem demo | dem | fit``.
+
+Sub-commands of other modules (``dem``, ``fit``) are imported only when used,
+so ``screenfem demo`` never imports numba.
+"""
+
+import argparse
+import importlib
+import sys
+from pathlib import Path
+
+__all__ = ["main"]
+
+# sub-command → module with ``main(argv) -> int`` (imported lazily)
+_DELEGATES = {
+    "dem": ("screenfem.dem.cli", "discrete-element simulations (numba): bench, run"),
+    "fit": ("screenfem.fit", "fit kappa_tilde to DEM/LAMMPS displacement data"),
+}
+
+
+def _demo(args) -> int:
+    from .demo import DemoScene, run_demo
+
+    scene = DemoScene(degrees=tuple(args.degrees), hs=tuple(args.h))
+    run_demo(Path(args.out), scene, force=args.force)
+    return 0
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="screenfem", description=__doc__.splitlines()[0])
+    sub = p.add_subparsers(dest="command", required=True)
+    d = sub.add_parser("demo", help="paper scene: FEM vs closed form, error/time table and figure")
+    d.add_argument("--out", default="screenfem-demo", help="output directory (default %(default)s)")
+    d.add_argument("--degrees", type=int, nargs="+", default=[1, 2, 3, 4], choices=[1, 2, 3, 4])
+    d.add_argument("--h", type=float, nargs="+", default=[0.2, 0.1, 0.05],
+                   help="element sizes in units of r_out (default %(default)s)")
+    d.add_argument("--force", action="store_true", help="recompute even if DIR/summary.json is current")
+    d.set_defaults(func=_demo)
+    for name, (_, text) in _DELEGATES.items():
+        sub.add_parser(name, help=text, add_help=False)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``screenfem`` console script; returns the exit code."""
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv and argv[0] in _DELEGATES:
+        module, _ = _DELEGATES[argv[0]]
+        try:
+            mod = importlib.import_module(module)
+        except ImportError as e:
+            print(f"screenfem {argv[0]}: {e}", file=sys.stderr)
+            return 2
+        return int(mod.main(argv[1:]) or 0)
+    args = _parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except (ValueError, OSError) as e:
+        print(f"screenfem {args.command}: error: {e}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

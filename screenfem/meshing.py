@@ -1,0 +1,258 @@
+"""Curved second-order triangle meshes from gmsh, cached on disk, read into scikit-fem.
+
+Every circle (and every spline outline) is meshed with 6-node triangles whose
+edge nodes lie on the true curve: straight-sided triangles would cap every
+polynomial degree at O(h²) in L2 on a curved boundary.
+
+The element size is graded from the inner ring,
+
+.. math::  s(\\rho) = h \\min\\Bigl(1, \\frac{\\max(\\rho, r_\\mathrm{in})}{r_g}\\Bigr),
+
+with ρ the distance from the centre of the inner circle and ``r_g`` (default
+r_out/3) the grading radius. The solution near the inflated grain varies on
+the scale ρ itself (like r_in/ρ for elasticity), so s ∝ ρ equidistributes the
+error, keeps a fixed number of elements around the inner ring and makes the
+element count grow only like log(r_out/r_in).
+"""
+
+import dataclasses
+import functools
+import hashlib
+import math
+import os
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ._validate import check_positive
+from .geometry import Annulus
+
+__all__ = ["MeshSpec", "mesh_cache_dir", "mesh_geometry"]
+
+#: Bump when the meshing recipe changes, so stale cache files are never reused.
+_RECIPE_VERSION = 1
+
+
+@dataclass(frozen=True)
+class MeshSpec:
+    """Resolution of a mesh.
+
+    Parameters
+    ----------
+    h : float
+        Element size away from the inner ring (length).
+    grading : float
+        Grading radius r_g as a fraction of the domain's outer size; the size
+        is ``h·ρ/r_g`` for ρ < r_g. Use ``math.inf``-like large values (e.g. 1e9)
+        for an ungraded mesh, small values for stronger grading.
+    """
+
+    h: float
+    grading: float = 1.0 / 3.0
+
+    def __post_init__(self):
+        object.__setattr__(self, "h", check_positive("h", self.h))
+        object.__setattr__(self, "grading", check_positive("grading", self.grading))
+
+
+def mesh_cache_dir() -> Path:
+    """Directory of cached ``.msh`` files.
+
+    ``$SCREENFEM_MESH_CACHE`` if set; else the ``meshes/`` folder of the source
+    tree when running from one; else ``~/.cache/screenfem/meshes``.
+    """
+    env = os.environ.get("SCREENFEM_MESH_CACHE")
+    if env:
+        return Path(env)
+    repo = Path(__file__).resolve().parent.parent / "meshes"
+    if repo.is_dir() and os.access(repo, os.W_OK):
+        return repo
+    return Path.home() / ".cache" / "screenfem" / "meshes"
+
+
+def _import_gmsh():
+    try:
+        import gmsh
+    except ImportError as e:  # pragma: no cover - depends on the installation
+        raise ImportError("meshing needs gmsh: pip install gmsh") from e
+    return gmsh
+
+
+# --------------------------------------------------------------------------
+# geometry → gmsh model (one builder per geometry type)
+# --------------------------------------------------------------------------
+@functools.singledispatch
+def build_model(geometry, gmsh) -> tuple[list[int], list[int], int]:
+    """Create the OCC model of ``geometry`` in the current gmsh model.
+
+    Returns the curve tags of the inner boundary, of the outer boundary and
+    the surface tag. New geometry types register a builder with
+    ``@build_model.register``.
+    """
+    raise TypeError(f"no mesher for geometry of type {type(geometry).__name__}")
+
+
+@build_model.register
+def _(geometry: Annulus, gmsh):
+    occ = gmsh.model.occ
+    cx, cy = geometry.center
+    outer = occ.addDisk(cx, cy, 0.0, geometry.r_out, geometry.r_out)
+    inner = occ.addDisk(cx, cy, 0.0, geometry.r_in, geometry.r_in)
+    surf, _ = occ.cut([(2, outer)], [(2, inner)])
+    occ.synchronize()
+    curves = [t for _, t in gmsh.model.getBoundary(surf, oriented=False)]
+    return _split_inner_outer(gmsh, curves, geometry), None, surf[0][1]
+
+
+def _split_inner_outer(gmsh, curves, geometry):
+    """Classify boundary curves by whether they lie on the inner circle."""
+    cx, cy = geometry.inner_center
+    inner, outer = [], []
+    for tag in curves:
+        length = gmsh.model.occ.getMass(1, tag)
+        mx, my, _ = gmsh.model.occ.getCenterOfMass(1, tag)
+        on_inner = (
+            abs(length - 2 * math.pi * geometry.r_in) < 1e-6 * geometry.r_in
+            and math.hypot(mx - cx, my - cy) < 1e-6 * geometry.r_in
+        )
+        (inner if on_inner else outer).append(tag)
+    return inner, outer
+
+
+def _outer_size(geometry) -> float:
+    return float(getattr(geometry, "outer_size", getattr(geometry, "r_out", 1.0)))
+
+
+def _generate(geometry, spec: MeshSpec, path: Path) -> None:
+    gmsh = _import_gmsh()
+    # interruptible=False: gmsh must not install its own SIGINT handler in a library.
+    gmsh.initialize(readConfigFiles=False, interruptible=False)
+    try:
+        gmsh.option.setNumber("General.Terminal", 0)
+        gmsh.model.add("screenfem")
+        (inner, outer), _, surface = build_model(geometry, gmsh)
+        gmsh.model.addPhysicalGroup(1, inner, name="inner")
+        gmsh.model.addPhysicalGroup(1, outer, name="outer")
+        gmsh.model.addPhysicalGroup(2, [surface], name="domain")
+
+        cx, cy = geometry.inner_center
+        h, r_g = spec.h, spec.grading * _outer_size(geometry)
+        rho = f"Sqrt((x-({cx!r}))^2+(y-({cy!r}))^2)"
+        field = gmsh.model.mesh.field
+        f = field.add("MathEval")
+        field.setString(f, "F", f"Min({h!r}, {h!r}*Max({rho}, {geometry.r_in!r})/{r_g!r})")
+        field.setAsBackgroundMesh(f)
+        for opt in ("MeshSizeFromPoints", "MeshSizeFromCurvature", "MeshSizeExtendFromBoundary"):
+            gmsh.option.setNumber(f"Mesh.{opt}", 0)
+        gmsh.option.setNumber("Mesh.Algorithm", 6)  # Frontal-Delaunay: well-shaped triangles
+        gmsh.option.setNumber("Mesh.ElementOrder", 2)
+        gmsh.option.setNumber("Mesh.SecondOrderLinear", 0)  # edge nodes on the true curve
+        gmsh.option.setNumber("Mesh.MshFileVersion", 4.1)
+        gmsh.model.mesh.generate(2)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(suffix=".msh", dir=path.parent)
+        os.close(fd)
+        try:
+            gmsh.write(tmp)
+            os.replace(tmp, path)  # atomic: a reader never sees half a file
+        finally:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+    finally:
+        gmsh.finalize()
+
+
+def _cache_path(geometry, spec: MeshSpec) -> Path:
+    import gmsh  # the version is part of the key: a new gmsh may mesh differently
+
+    desc = f"{geometry.key()}|h={spec.h!r}|g={spec.grading!r}|v{_RECIPE_VERSION}|{gmsh.__version__}"
+    digest = hashlib.sha1(desc.encode()).hexdigest()[:16]
+    return mesh_cache_dir() / f"{type(geometry).__name__.lower()}-{digest}.msh"
+
+
+def _edge_keys(a, b, n):
+    lo, hi = np.minimum(a, b), np.maximum(a, b)
+    return lo.astype(np.int64) * n + hi
+
+
+def _read(path: Path):
+    """Read a gmsh order-2 ``.msh`` into a ``MeshTri2`` with named boundaries.
+
+    The mesh is built from the straight-sided triangulation with *sorted*
+    element connectivity (so that the edge DOFs of P3/P4 have one orientation
+    per edge: ``MeshTri2`` read directly from meshio keeps gmsh's order, which
+    silently breaks P3/P4), then each edge node is moved to gmsh's node on the
+    true curve.
+    """
+    import meshio
+    import skfem
+
+    m = meshio.read(path)
+    tri6 = np.concatenate([c.data for c in m.cells if c.type == "triangle6"])
+    corner_ids, t = np.unique(tri6[:, :3], return_inverse=True)
+    t = t.reshape(-1, 3)
+    nv = len(corner_ids)
+    m1 = skfem.MeshTri1(np.ascontiguousarray(m.points[corner_ids, :2].T), np.ascontiguousarray(t.T))
+    m2 = skfem.MeshTri2.from_mesh(m1)
+    # gmsh's mid-node of edge (v_i, v_j), keyed by the sorted vertex pair.
+    keys = np.concatenate([_edge_keys(t[:, i], t[:, j], nv) for i, j in ((0, 1), (1, 2), (2, 0))])
+    mids = np.concatenate([tri6[:, k] for k in (3, 4, 5)])
+    order = np.argsort(keys)
+    fkeys = _edge_keys(m2.facets[0], m2.facets[1], nv)
+    pos = np.searchsorted(keys[order], fkeys)
+    if not np.array_equal(keys[order][pos], fkeys):
+        raise RuntimeError(f"{path}: edges of the quadratic mesh do not match its triangulation")
+    doflocs = m2.doflocs.copy()
+    doflocs[:, nv:] = m.points[mids[order][pos], :2].T
+    boundaries = {}
+    for name in ("inner", "outer"):
+        lines = np.concatenate(
+            [m.cells[i].data[idx] for i, idx in enumerate(m.cell_sets[name])
+             if len(idx) and m.cells[i].type == "line3"]
+        )
+        a, b = (np.searchsorted(corner_ids, lines[:, k]) for k in (0, 1))
+        lk = np.sort(_edge_keys(a, b, nv))
+        boundaries[name] = np.nonzero(np.isin(fkeys, lk))[0]
+    nb = sum(len(v) for v in boundaries.values())
+    if nb != len(m2.boundary_facets()):
+        raise RuntimeError(f"{path}: boundary facets not all in 'inner' or 'outer'")
+    return dataclasses.replace(m2, doflocs=doflocs).with_boundaries(boundaries)
+
+
+@functools.lru_cache(maxsize=32)
+def _mesh_cached(geometry, spec: MeshSpec, use_disk: bool):
+    path = _cache_path(geometry, spec)
+    if not (use_disk and path.exists()):
+        if not use_disk:
+            path = Path(tempfile.mkdtemp()) / path.name
+        _generate(geometry, spec, path)
+    return _read(path)
+
+
+def mesh_geometry(geometry, h: float, *, grading: float = 1.0 / 3.0, cache: bool = True):
+    """Mesh ``geometry`` with curved 6-node triangles.
+
+    Parameters
+    ----------
+    geometry : Annulus or another registered geometry
+        The domain.
+    h : float
+        Element size away from the inner ring (length).
+    grading : float
+        Grading radius as a fraction of the outer size (see module docstring).
+    cache : bool
+        Reuse (and write) ``.msh`` files under :func:`mesh_cache_dir`, keyed by
+        geometry, resolution and gmsh version. Meshes are also memoised in-process.
+
+    Returns
+    -------
+    skfem.MeshTri2
+        With boundaries ``"inner"`` and ``"outer"``.
+    """
+    spec = MeshSpec(h, grading)
+    limit = _outer_size(geometry)
+    if spec.h > limit:
+        raise ValueError(f"h must be <= the outer size {limit!r} of the domain, got {spec.h!r}")
+    return _mesh_cached(geometry, spec, bool(cache))

@@ -1,0 +1,213 @@
+r"""Solve :math:`\Delta\mathbf d + \lambda\nabla(\nabla\cdot\mathbf d) + \mu\mathbf d + \mathbf f = 0` by FEM.
+
+Dirichlet data on the inner and outer boundaries are interpolated at the
+boundary DOF locations (which lie on the true curves) and eliminated; the
+reduced system is factorised with the fastest available direct solver.
+
+Every solve with μ > 0 also estimates the discrete eigenvalue μ_n of
+:math:`(A+\lambda B)x = \mu_n M x` nearest to μ by a few steps of block
+inverse iteration that reuse the factorisation, and reports the
+amplification μ_n/|μ − μ_n|: K(λ, μ) is singular at *every* eigenvalue of the
+2D operator, including non-radial ones that a symmetric load cannot see but a
+perturbed geometry excites.
+"""
+
+import functools
+import math
+import time
+import warnings
+
+import numpy as np
+
+from ._exceptions import NearResonanceWarning, ResonanceError
+from ._validate import check_finite
+from .analytic import RAISE_AMPLIFICATION
+from .forms import assemble_load, assemble_operators
+from .linsolve import factorize
+from .meshing import MeshSpec, mesh_geometry
+from .solution import Solution
+
+__all__ = ["solve"]
+
+_RESIDUAL_TOL = 1e-8  # relative residual of the direct solve that triggers refinement
+#: Amplification above which a solve warns. The 2D spectrum is dense (Weyl: ~50
+#: eigenvalues below the paper's μ at κ̃ = 6.2), so amplifications of 50–100 are
+#: typical there and harmless for symmetric data; 1e3 means a mode within 0.1%.
+WARN_AMPLIFICATION = 1e3
+
+
+@functools.lru_cache(maxsize=4)
+def _operators(geometry, spec: MeshSpec, degree: int):
+    return assemble_operators(mesh_geometry(geometry, spec.h, grading=spec.grading), degree)
+
+
+def _default_inner(geometry, d0):
+    cx, cy = geometry.inner_center
+
+    def inner(x):
+        dx, dy = x[0] - cx, x[1] - cy
+        r = np.hypot(dx, dy)
+        return d0 * np.stack([dx / r, dy / r])
+
+    return inner
+
+
+def _zero(x):
+    return np.zeros_like(x)
+
+
+def _boundary_values(basis, name, g):
+    dofs = basis.get_dofs(name).all()
+    x = basis.doflocs[:, dofs]
+    val = np.asarray(g(x), dtype=float)
+    if val.shape != x.shape:
+        raise ValueError(f"boundary data on '{name}' must return shape {x.shape}, got {val.shape}")
+    if not np.all(np.isfinite(val)):
+        raise ValueError(f"boundary data on '{name}' returned non-finite values")
+    return dofs, val
+
+
+def _nearest_eigenvalue(lu, Kii, Mii, mu, iters=4, seed=0):
+    """Block (2) inverse iteration + Rayleigh–Ritz: eigenvalue of (A+λB, M) nearest μ."""
+    rng = np.random.default_rng(seed)  # fixed seed: reproducible diagnostics
+    Y = rng.standard_normal((Kii.shape[0], 2))
+    for _ in range(iters):
+        Y = lu.solve(Mii @ Y)
+        Y, _ = np.linalg.qr(Y)
+    Kr, Mr = Y.T @ (Kii @ Y), Y.T @ (Mii @ Y)
+    nu = np.linalg.eigvals(np.linalg.solve(Mr, Kr)).real
+    return mu + nu[np.argmin(np.abs(nu))]
+
+
+def _check_amplification(mu, mu_n):
+    amp = math.inf if mu_n == mu else abs(mu_n) / abs(mu_n - mu)
+    if amp >= RAISE_AMPLIFICATION:
+        raise ResonanceError(
+            f"mu = {mu!r} is at a discrete eigenvalue mu_n ≈ {mu_n!r} of the operator "
+            f"(amplification {amp:.3g}): the system is singular"
+        )
+    if amp >= WARN_AMPLIFICATION:
+        warnings.warn(
+            f"mu = {mu!r} is close to a discrete eigenvalue mu_n ≈ {mu_n!r} of the operator: "
+            f"response amplified by up to {amp:.3g}",
+            NearResonanceWarning,
+            stacklevel=3,
+        )
+    return amp
+
+
+def solve(
+    geometry,
+    *,
+    lam: float,
+    mu: float,
+    d0: float = 1.0,
+    degree: int = 2,
+    h: float,
+    body_force=None,
+    inner=None,
+    outer=None,
+    grading: float = 1.0 / 3.0,
+    check_resonance: bool = True,
+    backend: str | None = None,
+) -> Solution:
+    r"""Solve the screened equation on ``geometry`` with curved Lagrange elements.
+
+    .. math::  \Delta\mathbf d + \lambda\nabla(\nabla\cdot\mathbf d) + \mu\mathbf d + \mathbf f = 0,
+               \quad \mathbf d = \mathbf g_\mathrm{in} \text{ on the inner},\ \mathbf g_\mathrm{out} \text{ on the outer boundary}
+
+    Parameters
+    ----------
+    geometry : Annulus or another meshable geometry
+    lam : float
+        λ > −1 (dimensionless).
+    mu : float
+        Screening parameter μ (1/length²); > 0 anomalous, < 0 screened.
+    d0 : float
+        Inflation: the default inner data is ``d0 r̂`` (length).
+    degree : int
+        Lagrange degree 1–4 (vector field, both components).
+    h : float
+        Element size away from the inner ring (length); graded towards it.
+    body_force, inner, outer : callable, optional
+        Maps points of shape (2, n) to vectors of shape (2, n): force density f,
+        and Dirichlet data g_in (default d0 r̂) and g_out (default 0).
+    grading : float
+        Grading radius as a fraction of the outer size (see :mod:`screenfem.meshing`).
+    check_resonance : bool
+        Estimate the nearest discrete eigenvalue when μ > 0 (a few extra
+        back-substitutions); warn (NearResonanceWarning) or raise (ResonanceError).
+    backend : str, optional
+        Direct solver (``"pardiso"`` or ``"superlu"``); default the fastest installed.
+
+    Returns
+    -------
+    Solution
+    """
+    t_start = time.perf_counter()
+    lam = check_finite("lam", lam)
+    if lam <= -1.0:
+        raise ValueError(f"lam must be > -1 (the operator loses ellipticity), got {lam!r}")
+    mu = check_finite("mu", mu)
+    d0 = check_finite("d0", d0)
+    spec = MeshSpec(h, grading)
+    for name, fn in (("body_force", body_force), ("inner", inner), ("outer", outer)):
+        if fn is not None and not callable(fn):
+            raise ValueError(f"{name} must be a callable (2, n) -> (2, n), got {fn!r}")
+
+    t0 = time.perf_counter()
+    mesh = mesh_geometry(geometry, spec.h, grading=spec.grading)
+    t_mesh = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    ops = _operators(geometry, spec, degree)
+    basis, n = ops.basis, ops.n
+    K = ops.stiffness(lam, mu)
+    F = np.zeros(2 * n) if body_force is None else assemble_load(basis, body_force)
+    t_asm = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    u = np.zeros(2 * n)
+    fixed = []
+    for name, g in (("inner", inner or _default_inner(geometry, d0)), ("outer", outer or _zero)):
+        dofs, val = _boundary_values(basis, name, g)
+        u[dofs], u[dofs + n] = val[0], val[1]
+        fixed += [dofs, dofs + n]
+    fixed = np.unique(np.concatenate(fixed))
+    free = np.setdiff1d(np.arange(2 * n), fixed)
+    Kii = K[free][:, free]
+    rhs = F[free] - K[free][:, fixed] @ u[fixed]
+    lu = factorize(Kii, backend=backend)
+    ui = lu.solve(rhs)
+    res = np.linalg.norm(Kii @ ui - rhs)
+    scale = max(np.linalg.norm(rhs), np.finfo(float).tiny)
+    if res > _RESIDUAL_TOL * scale:  # one step of iterative refinement
+        ui = ui + lu.solve(rhs - Kii @ ui)
+        res = np.linalg.norm(Kii @ ui - rhs)
+    if not np.all(np.isfinite(ui)) or res > 1e-6 * scale:
+        raise ResonanceError(
+            f"the linear system is numerically singular: relative residual {res / scale:.2e} "
+            f"after refinement (lam = {lam!r}, mu = {mu!r})"
+        )
+    u[free] = ui
+    t_solve = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    mu_n, amp = math.nan, 1.0
+    if check_resonance and mu > 0:
+        Mii = ops.M[free][:, free]
+        mu_n = float(_nearest_eigenvalue(lu, Kii, Mii, mu))
+        amp = _check_amplification(mu, mu_n)
+    t_diag = time.perf_counter() - t0
+
+    timings = {
+        "mesh": t_mesh,
+        "assemble": t_asm,
+        "solve": t_solve,
+        "diagnostics": t_diag,
+        "total": time.perf_counter() - t_start,
+    }
+    return Solution(
+        geometry=geometry, mesh=mesh, basis=basis, dofs=u, degree=degree, lam=lam, mu=mu,
+        d0=d0, h=spec.h, timings=timings, nearest_eigenvalue=mu_n, amplification=amp,
+        backend=lu.backend,
+    )

@@ -1,0 +1,177 @@
+"""FEM against closed forms and manufactured solutions: observed rates, invariants, failures."""
+
+import warnings
+
+import numpy as np
+import pytest
+import scipy.sparse.linalg as spla
+
+import screenfem as sf
+from screenfem.forms import assemble_operators
+from screenfem.meshing import mesh_geometry
+
+LAM = 3.0
+MU = sf.mu_from_kappa_tilde(6.2, r_out=1.0, lam=LAM)  # the paper's κ̃
+RING = sf.Annulus(0.1, 1.0)
+
+
+def _rate(hs, errs):
+    return np.polyfit(np.log(hs), np.log(errs), 1)[0]
+
+
+# degree → (meshes, finest-mesh bound on the relative L2 error); bounds ~2× the measured values
+RATES = {1: ((0.1, 0.05, 0.025), 1e-2), 2: ((0.2, 0.1, 0.05), 3e-4), 3: ((0.1, 0.05, 0.025), 6e-7)}
+
+
+@pytest.mark.parametrize("degree", [1, 2, 3])
+def test_l2_rate_against_closed_form(degree):
+    hs, bound = RATES[degree]
+    exact = sf.RadialField(RING.r_in, RING.r_out, LAM, MU)
+    errs = [sf.errors(sf.solve(RING, lam=LAM, mu=MU, degree=degree, h=h), exact).l2 for h in hs]
+    rate = _rate(hs, errs)
+    assert abs(rate - (degree + 1)) < 0.3, (rate, errs)
+    assert errs[-1] < bound, errs
+
+
+def test_paper_scene_p2():
+    geom = sf.Annulus(0.0083, 1.0)
+    exact = sf.RadialField(0.0083, 1.0, LAM, MU)
+    errs = [sf.errors(sf.solve(geom, lam=LAM, mu=MU, degree=2, h=h), exact) for h in (0.1, 0.05)]
+    assert errs[1].l2 < 3e-4
+    assert errs[0].l2 / errs[1].l2 > 2**2.5  # rate > 2.5 between the two meshes
+    assert errs[0].h1 / errs[1].h1 > 2**1.7  # H1 seminorm: rate ≈ 2
+
+
+# At λ = 50 the divergence-free (λ-blind) modes crowd μ: a near-resonance warning
+# is expected and correct there; the symmetric load does not excite them.
+@pytest.mark.filterwarnings("ignore::screenfem.NearResonanceWarning")
+def test_radial_profile_independent_of_lambda():
+    r = np.linspace(0.12, 0.98, 12)
+    kappa2 = MU / (1 + LAM)
+    profiles = []
+    for lam in (0.5, 50.0):
+        sol = sf.solve(RING, lam=lam, mu=(1 + lam) * kappa2, degree=3, h=0.1)
+        profiles.append(sol.radial_profile(r))
+    exact = sf.radial_displacement(r, r_in=0.1, r_out=1.0, lam=LAM, mu=MU)
+    for p in profiles:
+        assert np.max(np.abs(p - exact)) < 2e-5
+    assert np.max(np.abs(profiles[0] - profiles[1])) < 2e-5
+
+
+def test_azimuthal_component_vanishes():
+    sol = sf.solve(RING, lam=LAM, mu=MU, degree=2, h=0.1)
+    theta = np.linspace(0, 2 * np.pi, 50, endpoint=False)
+    for rad in (0.2, 0.5, 0.8):
+        x = rad * np.stack([np.cos(theta), np.sin(theta)])
+        d = sol.displacement(x)
+        d_theta = -d[0] * np.sin(theta) + d[1] * np.cos(theta)
+        d_r = d[0] * np.cos(theta) + d[1] * np.sin(theta)
+        assert np.max(np.abs(d_theta)) < 1e-2 * np.max(np.abs(d_r)) + 1e-4
+
+
+class Manufactured:
+    """d = (sin 2x cos 3y, cos x sin 2y): non-radial, div d ≠ 0, curl d ≠ 0."""
+
+    def __init__(self, lam, mu):
+        self.lam, self.mu = lam, mu
+
+    def value(self, x):
+        X, Y = x
+        return np.stack([np.sin(2 * X) * np.cos(3 * Y), np.cos(X) * np.sin(2 * Y)])
+
+    def grad(self, x):
+        X, Y = x
+        return np.stack([
+            np.stack([2 * np.cos(2 * X) * np.cos(3 * Y), -3 * np.sin(2 * X) * np.sin(3 * Y)]),
+            np.stack([-np.sin(X) * np.sin(2 * Y), 2 * np.cos(X) * np.cos(2 * Y)]),
+        ])
+
+    def force(self, x):
+        """f = −(Δd + λ∇(∇·d) + μd)."""
+        X, Y = x
+        d = self.value(x)
+        grad_div = np.stack([
+            -4 * np.sin(2 * X) * np.cos(3 * Y) - 2 * np.sin(X) * np.cos(2 * Y),
+            -6 * np.cos(2 * X) * np.sin(3 * Y) - 4 * np.cos(X) * np.sin(2 * Y),
+        ])
+        lap = np.stack([-13 * d[0], -5 * d[1]])
+        return -(lap + self.lam * grad_div + self.mu * d)
+
+
+@pytest.mark.parametrize(("degree", "hs"), [(1, (0.2, 0.1, 0.05)), (2, (0.2, 0.1, 0.05)),
+                                            (3, (0.2, 0.1, 0.05))])
+@pytest.mark.parametrize(("lam", "mu"), [(3.0, 20.0), (0.5, -10.0)])
+def test_manufactured_non_radial_solution(degree, hs, lam, mu):
+    ms = Manufactured(lam, mu)
+    errs = []
+    for h in hs:
+        sol = sf.solve(RING, lam=lam, mu=mu, degree=degree, h=h, body_force=ms.force,
+                       inner=ms.value, outer=ms.value)
+        errs.append(sf.errors(sol, ms).l2)
+    assert abs(_rate(hs, errs) - (degree + 1)) < 0.3, errs
+
+
+def test_manufactured_solution_sees_lambda():
+    # The radial problem is blind to λ; this one is not: the force made for λ = 3
+    # solved with λ = 3.3 must miss the field by far more than the discretisation error.
+    ms = Manufactured(3.0, 20.0)
+    kw = dict(mu=20.0, degree=2, h=0.1, body_force=ms.force, inner=ms.value, outer=ms.value)
+    right = sf.errors(sf.solve(RING, lam=3.0, **kw), ms).l2
+    wrong = sf.errors(sf.solve(RING, lam=3.3, **kw), ms).l2
+    assert wrong > 100 * right
+
+
+def test_linear_in_d0():
+    a = sf.solve(RING, lam=LAM, mu=MU, d0=1.0, degree=2, h=0.2)
+    b = sf.solve(RING, lam=LAM, mu=MU, d0=-3.5e5, degree=2, h=0.2)
+    np.testing.assert_allclose(b.dofs, -3.5e5 * a.dofs, rtol=1e-10, atol=1e-10 * 3.5e5)
+
+
+def _discrete_eigenvalue_near(mu, degree=2, h=0.2):
+    ops = assemble_operators(mesh_geometry(RING, h), degree)
+    K0 = ops.stiffness(LAM, 0.0)
+    n = ops.n
+    fixed = np.concatenate([ops.basis.get_dofs(b).all() for b in ("inner", "outer")])
+    fixed = np.concatenate([fixed, fixed + n])
+    free = np.setdiff1d(np.arange(2 * n), fixed)
+    vals = spla.eigsh(K0[free][:, free], k=1, M=ops.M[free][:, free], sigma=mu,
+                      return_eigenvectors=False)
+    return float(vals[0])
+
+
+def test_singular_system_raises_near_singular_warns():
+    mu_n = _discrete_eigenvalue_near(MU)  # a (typically non-radial) discrete eigenvalue
+    with pytest.raises(sf.ResonanceError):
+        sf.solve(RING, lam=LAM, mu=mu_n, degree=2, h=0.2)
+    with pytest.warns(sf.NearResonanceWarning, match="eigenvalue"):
+        sol = sf.solve(RING, lam=LAM, mu=mu_n * (1 + 1e-5), degree=2, h=0.2)
+    assert sol.nearest_eigenvalue == pytest.approx(mu_n, rel=1e-6)
+    assert sol.amplification == pytest.approx(1e5, rel=1e-2)
+
+
+def test_screened_case_is_quiet_and_reports_no_resonance():
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        sol = sf.solve(RING, lam=LAM, mu=-MU, degree=2, h=0.2)
+    assert sol.amplification == 1.0 and np.isnan(sol.nearest_eigenvalue)
+
+
+@pytest.mark.parametrize(
+    ("kw", "match"),
+    [
+        (dict(degree=5), "degree"),
+        (dict(degree=0), "degree"),
+        (dict(h=-0.1), "h must be > 0"),
+        (dict(h=5.0), "h must be <="),
+        (dict(lam=-1.0), "lam"),
+        (dict(mu=float("nan")), "mu"),
+        (dict(d0=float("inf")), "d0"),
+        (dict(inner=lambda x: x[0]), "inner"),
+        (dict(body_force=3.0), "body_force"),
+    ],
+)
+def test_bad_input(kw, match):
+    base = dict(lam=LAM, mu=MU, degree=2, h=0.2)
+    base.update(kw)
+    with pytest.raises(ValueError, match=match):
+        sf.solve(RING, **base)
