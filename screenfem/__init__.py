@@ -22,9 +22,9 @@ from .analytic import (
     resonance_amplification,
 )
 
-from .geometry import Annulus
+from .geometry import Annulus, Domain, EllipticAnnulus, OutlineDomain, PerturbedAnnulus
 from .meshing import mesh_geometry
-from .solution import ErrorNorms, Solution, errors
+from .solution import ErrorNorms, Solution, errors, richardson_estimate
 from .solve import solve
 
 try:
@@ -33,24 +33,29 @@ except PackageNotFoundError:  # running from a source tree without installation
     __version__ = "0+unknown"
 
 __all__ = [
-    "Annulus",
-    "ErrorNorms",
-    "NearResonanceWarning",
-    "RadialField",
-    "ResonanceError",
     "__version__",
+    "Annulus",
     "bessel_resonances",
+    "Domain",
+    "EllipticAnnulus",
+    "ErrorNorms",
+    "errors",
     "kappa_from_mu",
     "kappa_tilde_from_mu",
     "lam_from_poisson",
+    "mesh_geometry",
     "mu_from_kappa",
     "mu_from_kappa_tilde",
+    "NearResonanceWarning",
+    "OutlineDomain",
+    "PerturbedAnnulus",
     "poisson_from_lam",
     "radial_displacement",
     "radial_displacement_derivative",
+    "RadialField",
     "resonance_amplification",
-    "solve",
-    "errors",
-    "mesh_geometry",
+    "ResonanceError",
+    "richardson_estimate",
     "Solution",
+    "solve",
 ]

@@ -81,7 +81,7 @@ class Operators:
     B: sp.csr_matrix
     M: sp.csr_matrix
     seconds: float = 0.0
-    _cache: dict = field(default_factory=dict, repr=False)
+    _pattern: tuple = field(default=(), repr=False)
 
     @property
     def n(self) -> int:
@@ -91,6 +91,30 @@ class Operators:
     def stiffness(self, lam: float, mu: float) -> sp.csr_matrix:
         """K = A + λB − μM."""
         return (self.A + lam * self.B - mu * self.M).tocsr()
+
+    @property
+    def E(self) -> sp.csr_matrix:
+        """Odd operator ∫(ε d)·v with ε the rotation by +90°: [[0, −M_s], [M_s, 0]]."""
+        n = self.n
+        Ms = self.M[:n, :n]
+        return sp.bmat([[None, -Ms], [Ms, None]], format="csr")
+
+    def weighted_mass(self, weight) -> sp.csr_matrix:
+        """∫ w(x) d·v for a callable w: points (2, ...) → values (...) (e.g. μ(x))."""
+        basis = self.basis
+        x = np.asarray(basis.global_coordinates())
+        w = np.asarray(weight(x), dtype=float)
+        if w.shape != x.shape[1:]:
+            raise ValueError(f"mu(x) must return shape {x.shape[1:]} for points {x.shape}, got {w.shape}")
+        if not np.all(np.isfinite(w)):
+            raise ValueError("mu(x) returned non-finite values")
+        nb = basis.Nbfun
+        phi = np.stack([np.asarray(basis.basis[i][0]) for i in range(nb)])
+        local = np.einsum("ieq,jeq,eq->ije", phi, phi, w * basis.dx, optimize=True)
+        indptr, indices, inverse = self._pattern
+        data = np.bincount(inverse, weights=local.ravel(), minlength=len(indices))
+        Ms = sp.csr_matrix((data, indices, indptr), shape=(self.n, self.n))
+        return sp.block_diag([Ms, Ms], format="csr")
 
 
 def _pattern(element_dofs: np.ndarray, n: int):
@@ -145,7 +169,8 @@ def assemble_operators(mesh, degree: int) -> Operators:
     A = sp.block_diag([L, L], format="csr")
     B = sp.bmat([[Dxx, Dxy], [Dxy.T, Dyy]], format="csr")
     M = sp.block_diag([Ms, Ms], format="csr")
-    return Operators(basis, A, B, M, seconds=time.perf_counter() - t0)
+    return Operators(basis, A, B, M, seconds=time.perf_counter() - t0,
+                     _pattern=(indptr, indices, inverse))
 
 
 def assemble_load(basis, body_force) -> np.ndarray:

@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from ._validate import check_positive
-from .geometry import Annulus
+from .geometry import Annulus, EllipticAnnulus, OutlineDomain, PerturbedAnnulus
 
 __all__ = ["MeshSpec", "mesh_cache_dir", "mesh_geometry"]
 
@@ -106,6 +106,52 @@ def _(geometry: Annulus, gmsh):
     return _split_inner_outer(gmsh, curves, geometry), None, surf[0][1]
 
 
+def _with_inner_hole(gmsh, outer_curves, geometry):
+    """Plane surface bounded by ``outer_curves`` with the inner disk removed."""
+    occ = gmsh.model.occ
+    cx, cy = geometry.inner_center
+    outer_loop = occ.addCurveLoop(outer_curves)
+    inner = occ.addCircle(cx, cy, 0.0, geometry.r_in)
+    inner_loop = occ.addCurveLoop([inner])
+    surface = occ.addPlaneSurface([outer_loop, inner_loop])
+    occ.synchronize()
+    return ([inner], list(outer_curves)), None, surface
+
+
+def _spline_through(gmsh, points):
+    """Closed interpolating spline through ``points`` (n, 2): gmsh puts the
+    high-order nodes on it, so the geometry is curved, not polygonal."""
+    occ = gmsh.model.occ
+    tags = [occ.addPoint(float(x), float(y), 0.0) for x, y in points]
+    return [occ.addSpline(tags + [tags[0]])]
+
+
+# Points per outline for the spline of a PerturbedAnnulus: the interpolation
+# error, O((2π m/n)^4) relative, stays below 1e-9 for m ≤ 8.
+_SPLINE_POINTS = 1024
+
+
+@build_model.register
+def _(geometry: PerturbedAnnulus, gmsh):
+    return _with_inner_hole(gmsh, _spline_through(gmsh, geometry.outline(_SPLINE_POINTS)), geometry)
+
+
+@build_model.register
+def _(geometry: OutlineDomain, gmsh):
+    return _with_inner_hole(gmsh, _spline_through(gmsh, geometry.outline()), geometry)
+
+
+@build_model.register
+def _(geometry: EllipticAnnulus, gmsh):
+    occ = gmsh.model.occ
+    if geometry.a >= geometry.b:
+        curve = occ.addEllipse(0.0, 0.0, 0.0, geometry.a, geometry.b)
+    else:  # gmsh wants the major axis along x: build along x, rotate by 90°
+        curve = occ.addEllipse(0.0, 0.0, 0.0, geometry.b, geometry.a)
+        occ.rotate([(1, curve)], 0, 0, 0, 0, 0, 1, math.pi / 2)
+    return _with_inner_hole(gmsh, [curve], geometry)
+
+
 def _split_inner_outer(gmsh, curves, geometry):
     """Classify boundary curves by whether they lie on the inner circle."""
     cx, cy = geometry.inner_center
@@ -133,6 +179,7 @@ def _generate(geometry, spec: MeshSpec, path: Path) -> None:
         gmsh.option.setNumber("General.Terminal", 0)
         gmsh.model.add("screenfem")
         (inner, outer), _, surface = build_model(geometry, gmsh)
+        gmsh.model.occ.synchronize()
         gmsh.model.addPhysicalGroup(1, inner, name="inner")
         gmsh.model.addPhysicalGroup(1, outer, name="outer")
         gmsh.model.addPhysicalGroup(2, [surface], name="domain")

@@ -6,7 +6,7 @@ import numpy as np
 
 from .locate import locate
 
-__all__ = ["ErrorNorms", "Solution", "errors"]
+__all__ = ["ErrorNorms", "Solution", "errors", "richardson_estimate"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -21,8 +21,9 @@ class Solution:
         Scalar Lagrange basis of ``degree``; each component uses it.
     dofs : ndarray, shape (2N,)
         Coefficients, component-major ``[d_x…, d_y…]`` (length).
-    degree, lam, mu, d0, h
-        Discretisation and problem parameters (μ in 1/length², h in length).
+    degree, lam, mu, d0, h, mu_odd, mu_field
+        Discretisation and problem parameters (μ, μ_odd in 1/length², h in length);
+        ``mu`` is NaN and ``mu_field`` the callable when μ varies in space.
     timings : dict
         Wall times in seconds: ``mesh``, ``assemble``, ``solve``, ``diagnostics``, ``total``.
     nearest_eigenvalue : float
@@ -31,6 +32,9 @@ class Solution:
     amplification : float
         μ_n/|μ − μ_n|: how much the response to a load exciting that mode is
         amplified by the nearness of the resonance (1 when not computed).
+    error_estimate : float
+        Richardson estimate of the relative L2 discretisation error (NaN unless
+        requested with ``solve(..., estimate_error=True)``).
     """
 
     geometry: object
@@ -42,10 +46,13 @@ class Solution:
     mu: float
     d0: float
     h: float
+    mu_odd: float = 0.0
+    mu_field: object = None
     timings: dict = field(default_factory=dict)
     nearest_eigenvalue: float = float("nan")
     amplification: float = 1.0
     backend: str = ""
+    error_estimate: float = float("nan")
 
     @property
     def ndofs(self) -> int:
@@ -197,3 +204,22 @@ def errors(solution: Solution, exact, *, intorder: int | None = None) -> ErrorNo
         l2=float(l2_abs / l2_ref), h1=float(h1_abs / h1_ref),
         l2_abs=float(l2_abs), h1_abs=float(h1_abs),
     )
+
+
+def richardson_estimate(fine: Solution, coarse: Solution) -> float:
+    """Relative L2 error of ``fine`` estimated from a solution on a mesh twice as coarse.
+
+    With error ≈ C h^p (p = degree + 1), ‖d_h − d_2h‖ ≈ (2^p − 1)‖d − d_h‖.
+    The difference is integrated on the fine mesh; the coarse solution is
+    evaluated at the fine quadrature points.
+    """
+    import skfem
+
+    basis = skfem.CellBasis(fine.mesh, fine.basis.elem, intorder=2 * fine.degree + 2)
+    x = np.asarray(basis.global_coordinates())
+    uf = np.stack([np.asarray(basis.interpolate(c)) for c in fine.components])
+    uc = coarse.displacement(x.reshape(2, -1)).reshape(x.shape)
+    dx = basis.dx
+    diff = np.sqrt(np.sum(np.sum((uf - uc) ** 2, axis=0) * dx))
+    norm = np.sqrt(np.sum(np.sum(uf**2, axis=0) * dx))
+    return float(diff / norm / (2 ** (fine.degree + 1) - 1))

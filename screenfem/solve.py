@@ -12,6 +12,7 @@ amplification μ_n/|μ − μ_n|: K(λ, μ) is singular at *every* eigenvalue of
 perturbed geometry excites.
 """
 
+import dataclasses
 import functools
 import math
 import time
@@ -25,7 +26,7 @@ from .analytic import RAISE_AMPLIFICATION
 from .forms import assemble_load, assemble_operators
 from .linsolve import factorize
 from .meshing import MeshSpec, mesh_geometry
-from .solution import Solution
+from .solution import Solution, richardson_estimate
 
 __all__ = ["solve"]
 
@@ -100,7 +101,8 @@ def solve(
     geometry,
     *,
     lam: float,
-    mu: float,
+    mu,
+    mu_odd: float = 0.0,
     d0: float = 1.0,
     degree: int = 2,
     h: float,
@@ -110,6 +112,7 @@ def solve(
     grading: float = 1.0 / 3.0,
     check_resonance: bool = True,
     backend: str | None = None,
+    estimate_error: bool = False,
 ) -> Solution:
     r"""Solve the screened equation on ``geometry`` with curved Lagrange elements.
 
@@ -121,8 +124,12 @@ def solve(
     geometry : Annulus or another meshable geometry
     lam : float
         λ > −1 (dimensionless).
-    mu : float
-        Screening parameter μ (1/length²); > 0 anomalous, < 0 screened.
+    mu : float or callable
+        Screening parameter μ (1/length²); > 0 anomalous, < 0 screened. A
+        callable μ(x) maps points (2, ...) to values (...): position-dependent screening.
+    mu_odd : float
+        Odd screening (1/length²): the term μ d becomes (μ I + μ_odd ε) d with ε
+        the rotation by +90° (ε r̂ = θ̂); the system is then non-symmetric.
     d0 : float
         Inflation: the default inner data is ``d0 r̂`` (length).
     degree : int
@@ -139,6 +146,9 @@ def solve(
         back-substitutions); warn (NearResonanceWarning) or raise (ResonanceError).
     backend : str, optional
         Direct solver (``"pardiso"`` or ``"superlu"``); default the fastest installed.
+    estimate_error : bool
+        Also solve on a mesh with 2h and report the Richardson estimate of the
+        relative L2 error as ``Solution.error_estimate`` (costs ~1/4 of the solve).
 
     Returns
     -------
@@ -148,7 +158,9 @@ def solve(
     lam = check_finite("lam", lam)
     if lam <= -1.0:
         raise ValueError(f"lam must be > -1 (the operator loses ellipticity), got {lam!r}")
-    mu = check_finite("mu", mu)
+    mu_field = mu if callable(mu) else None
+    mu = math.nan if mu_field is not None else check_finite("mu", mu)
+    mu_odd = check_finite("mu_odd", mu_odd)
     d0 = check_finite("d0", d0)
     spec = MeshSpec(h, grading)
     for name, fn in (("body_force", body_force), ("inner", inner), ("outer", outer)):
@@ -161,7 +173,12 @@ def solve(
     t0 = time.perf_counter()
     ops = _operators(geometry, spec, degree)
     basis, n = ops.basis, ops.n
-    K = ops.stiffness(lam, mu)
+    if mu_field is None:
+        K = ops.stiffness(lam, mu)
+    else:
+        K = (ops.stiffness(lam, 0.0) - ops.weighted_mass(mu_field)).tocsr()
+    if mu_odd:
+        K = (K - mu_odd * ops.E).tocsr()
     F = np.zeros(2 * n) if body_force is None else assemble_load(basis, body_force)
     t_asm = time.perf_counter() - t0
 
@@ -193,7 +210,8 @@ def solve(
 
     t0 = time.perf_counter()
     mu_n, amp = math.nan, 1.0
-    if check_resonance and mu > 0:
+    # The eigenvalue estimate needs the symmetric pencil (A + λB, M): constant μ, no odd part.
+    if check_resonance and mu > 0 and mu_odd == 0.0:
         Mii = ops.M[free][:, free]
         mu_n = float(_nearest_eigenvalue(lu, Kii, Mii, mu))
         amp = _check_amplification(mu, mu_n)
@@ -206,8 +224,16 @@ def solve(
         "diagnostics": t_diag,
         "total": time.perf_counter() - t_start,
     }
-    return Solution(
+    sol = Solution(
         geometry=geometry, mesh=mesh, basis=basis, dofs=u, degree=degree, lam=lam, mu=mu,
-        d0=d0, h=spec.h, timings=timings, nearest_eigenvalue=mu_n, amplification=amp,
+        mu_odd=mu_odd, mu_field=mu_field, d0=d0, h=spec.h, timings=timings, nearest_eigenvalue=mu_n, amplification=amp,
         backend=lu.backend,
     )
+    if estimate_error:
+        coarse = solve(
+            geometry, lam=lam, mu=mu_field or mu, mu_odd=mu_odd, d0=d0, degree=degree,
+            h=2 * spec.h, body_force=body_force, inner=inner, outer=outer, grading=grading,
+            check_resonance=False, backend=backend,
+        )
+        sol = dataclasses.replace(sol, error_estimate=richardson_estimate(sol, coarse))
+    return sol
