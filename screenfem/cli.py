@@ -1,4 +1,4 @@
-"""Command line: ``screenfem demo | dem | fit``.
+"""Command line: ``screenfem demo | converge | dem | fit``.
 
 Sub-commands of other modules (``dem``, ``fit``) are imported only when used,
 so ``screenfem demo`` never imports numba.
@@ -26,6 +26,19 @@ def _demo(args) -> int:
     return 0
 
 
+def _converge(args) -> int:
+    from .convergence import ConvergenceScene, plot_work_precision, work_precision, write_results
+
+    scene = ConvergenceScene(r_in=args.r_in, kappa_tilde=args.kappa_tilde, lam=args.lam,
+                             screened=args.screened)
+    rows = work_precision(scene, tuple(args.degrees), tuple(args.h), echo=print)
+    out = Path(args.out)
+    write_results(rows, scene, out)
+    plot_work_precision(rows, out / "work_precision.png")
+    print(f"wrote {out / 'work_precision.csv'}, .json and .png")
+    return 0
+
+
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="screenfem", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True)
@@ -36,6 +49,15 @@ def _parser() -> argparse.ArgumentParser:
                    help="element sizes in units of r_out (default %(default)s)")
     d.add_argument("--force", action="store_true", help="recompute even if DIR/summary.json is current")
     d.set_defaults(func=_demo)
+    c = sub.add_parser("converge", help="work-precision sweep: degree x h against the closed form")
+    c.add_argument("--out", default="screenfem-converge", help="output directory (default %(default)s)")
+    c.add_argument("--degrees", type=int, nargs="+", default=[1, 2, 3, 4], choices=[1, 2, 3, 4])
+    c.add_argument("--h", type=float, nargs="+", default=[0.2, 0.1, 0.05, 0.025])
+    c.add_argument("--r-in", type=float, default=0.1, help="r_in/r_out (default %(default)s)")
+    c.add_argument("--kappa-tilde", type=float, default=6.2)
+    c.add_argument("--lam", type=float, default=3.0)
+    c.add_argument("--screened", action="store_true", help="mu < 0 (I1/K1 branch)")
+    c.set_defaults(func=_converge)
     for name, (_, text) in _DELEGATES.items():
         sub.add_parser(name, help=text, add_help=False)
     return p

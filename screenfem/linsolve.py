@@ -37,11 +37,14 @@ class Factorization:
     backend : str
         ``"pardiso"`` or ``"superlu"``.
     shape : tuple of int
+    memory_bytes : int
+        Peak memory of the factorisation as reported by the solver (0 if unknown).
     """
 
     backend: str
     shape: tuple
     _solve: object = field(repr=False)
+    memory_bytes: int = 0
 
     def solve(self, b: np.ndarray) -> np.ndarray:
         """K⁻¹ b for b of shape (n,) or (n, k)."""
@@ -55,13 +58,15 @@ def _pardiso(K):
     K = sp.csr_matrix(K)
     K.sort_indices()
     solver.factorize(K)
-
-    return lambda b: solver.solve(K, b)
+    # iparm(15): peak of the analysis; iparm(16) + iparm(17): factor + solve (KiB)
+    kib = max(solver.get_iparm(15), solver.get_iparm(16) + solver.get_iparm(17))
+    return (lambda b: solver.solve(K, b)), 1024 * int(kib)
 
 
 def _superlu(K):
     lu = spla.splu(sp.csc_matrix(K), permc_spec="COLAMD")
-    return lu.solve
+    nbytes = (lu.L.nnz + lu.U.nnz) * 12  # float64 value + int32 index per entry
+    return lu.solve, nbytes
 
 
 def factorize(K, *, backend: str | None = None) -> Factorization:
@@ -70,4 +75,5 @@ def factorize(K, *, backend: str | None = None) -> Factorization:
     makers = {"pardiso": _pardiso, "superlu": _superlu}
     if name not in makers or name not in available_backends():
         raise ValueError(f"backend must be one of {available_backends()}, got {name!r}")
-    return Factorization(name, K.shape, makers[name](K))
+    solve, nbytes = makers[name](K)
+    return Factorization(name, K.shape, solve, nbytes)

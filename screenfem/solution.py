@@ -53,6 +53,8 @@ class Solution:
     amplification: float = 1.0
     backend: str = ""
     error_estimate: float = float("nan")
+    nnz: int = 0
+    factor_bytes: int = 0
 
     @property
     def ndofs(self) -> int:

@@ -227,7 +227,7 @@ def solve(
     sol = Solution(
         geometry=geometry, mesh=mesh, basis=basis, dofs=u, degree=degree, lam=lam, mu=mu,
         mu_odd=mu_odd, mu_field=mu_field, d0=d0, h=spec.h, timings=timings, nearest_eigenvalue=mu_n, amplification=amp,
-        backend=lu.backend,
+        backend=lu.backend, nnz=int(Kii.nnz), factor_bytes=lu.memory_bytes,
     )
     if estimate_error:
         coarse = solve(
