@@ -7,7 +7,7 @@ profile. The public API is flat; see ``__all__``.
 
 from importlib.metadata import PackageNotFoundError, version
 
-from ._exceptions import NearResonanceWarning, ResonanceError
+from ._exceptions import NearResonanceWarning, ResonanceError, ToleranceError
 from .analytic import (
     RadialField,
     bessel_resonances,
@@ -21,11 +21,18 @@ from .analytic import (
     radial_displacement_derivative,
     resonance_amplification,
 )
-
 from .geometry import Annulus, Domain, EllipticAnnulus, OutlineDomain, PerturbedAnnulus
 from .meshing import mesh_geometry
+from .odd import (
+    OddRadialField,
+    odd_coefficient_matrix,
+    odd_radial_displacement,
+    odd_radial_displacement_derivative,
+)
+from .radial import RadialConvergenceError, RadialSolution, solve_radial
 from .solution import ErrorNorms, Solution, errors, richardson_estimate
 from .solve import solve
+from .spectrum import Spectrum, spectrum
 
 try:
     __version__ = version("screenfem")
@@ -47,15 +54,25 @@ __all__ = [
     "mu_from_kappa",
     "mu_from_kappa_tilde",
     "NearResonanceWarning",
+    "odd_coefficient_matrix",
+    "odd_radial_displacement",
+    "odd_radial_displacement_derivative",
+    "OddRadialField",
     "OutlineDomain",
     "PerturbedAnnulus",
     "poisson_from_lam",
     "radial_displacement",
     "radial_displacement_derivative",
+    "RadialConvergenceError",
     "RadialField",
+    "RadialSolution",
     "resonance_amplification",
     "ResonanceError",
     "richardson_estimate",
     "Solution",
     "solve",
+    "solve_radial",
+    "Spectrum",
+    "spectrum",
+    "ToleranceError",
 ]

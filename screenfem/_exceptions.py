@@ -1,6 +1,6 @@
 """Exceptions and warnings raised by screenfem."""
 
-__all__ = ["NearResonanceWarning", "ResonanceError"]
+__all__ = ["NearResonanceWarning", "ResonanceError", "ToleranceError"]
 
 
 class ResonanceError(ValueError):
@@ -14,3 +14,7 @@ class ResonanceError(ValueError):
 
 class NearResonanceWarning(UserWarning):
     """μ lies close to an eigenvalue; the response is amplified by the stated factor."""
+
+
+class ToleranceError(RuntimeError):
+    """A requested accuracy (``solve(..., tol=)``) could not be reached or verified."""

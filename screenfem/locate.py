@@ -73,23 +73,32 @@ def locate(mesh, x, *, candidates: int = 12):
     corners = mesh.p[:, mesh.t]  # (2, 3, nelems)
     centroids = corners.mean(axis=1)
     diam = np.ptp(corners, axis=1).max(axis=0)
-    k = min(candidates, mesh.nelements)
-    _, near = cKDTree(centroids.T).query(x.T, k=k)
-    near = near.reshape(x.shape[1], k)
+    tree = cKDTree(centroids.T)
     tind = np.full(x.shape[1], -1)
     X = np.full(x.shape, np.nan)
     best = np.full(x.shape[1], np.inf)  # smallest outside-distance seen per point
     todo = np.arange(x.shape[1])
-    for j in range(k):
-        if todo.size == 0:
+    tried = 0
+    # On strongly graded meshes the containing element's centroid need not be among
+    # the nearest few: widen the candidate set for the points still unresolved.
+    for k in (candidates, 8 * candidates, 64 * candidates):
+        k = min(k, mesh.nelements)
+        if todo.size == 0 or tried >= k:
             break
-        cand = near[todo, j]
-        Xc = _newton(mapping, x[:, todo], cand, diam[cand])
-        out = _outside(Xc)
-        better = out < best[todo]
-        upd = todo[better]
-        best[upd], tind[upd], X[:, upd] = out[better], cand[better], Xc[:, better]
-        todo = todo[~(out <= _INSIDE_TOL)]
+        _, near = tree.query(x[:, todo].T, k=k)
+        near = near.reshape(todo.size, k)
+        for j in range(tried, k):
+            if todo.size == 0:
+                break
+            cand = near[:, j]
+            Xc = _newton(mapping, x[:, todo], cand, diam[cand])
+            out = _outside(Xc)
+            better = out < best[todo]
+            upd = todo[better]
+            best[upd], tind[upd], X[:, upd] = out[better], cand[better], Xc[:, better]
+            keep = ~(out <= _INSIDE_TOL)
+            todo, near = todo[keep], near[keep]
+        tried = k
     todo = np.nonzero(~(best <= _OUTSIDE_TOL))[0]
     if todo.size:
         bad = x[:, todo[:3]].T.tolist()

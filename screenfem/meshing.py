@@ -47,14 +47,22 @@ class MeshSpec:
         Grading radius r_g as a fraction of the domain's outer size; the size
         is ``h·ρ/r_g`` for ρ < r_g. Use ``math.inf``-like large values (e.g. 1e9)
         for an ungraded mesh, small values for stronger grading.
+    layer : float
+        Width ℓ of a boundary layer at the inner ring (length; 0 for none),
+        e.g. 1/κ for strong screening: the distance ρ in the size law is
+        replaced by ``min(ρ, ℓ + ρ − r_in)``, so the size at the ring is h·ℓ/r_g
+        and grows with slope h/r_g away from it.
     """
 
     h: float
     grading: float = 1.0 / 3.0
+    layer: float = 0.0
 
     def __post_init__(self):
         object.__setattr__(self, "h", check_positive("h", self.h))
         object.__setattr__(self, "grading", check_positive("grading", self.grading))
+        if self.layer:
+            object.__setattr__(self, "layer", check_positive("layer", self.layer))
 
 
 def mesh_cache_dir() -> Path:
@@ -189,7 +197,10 @@ def _generate(geometry, spec: MeshSpec, path: Path) -> None:
         rho = f"Sqrt((x-({cx!r}))^2+(y-({cy!r}))^2)"
         field = gmsh.model.mesh.field
         f = field.add("MathEval")
-        field.setString(f, "F", f"Min({h!r}, {h!r}*Max({rho}, {geometry.r_in!r})/{r_g!r})")
+        dist = f"Max({rho}, {geometry.r_in!r})"
+        if spec.layer:
+            dist = f"Min({dist}, {spec.layer!r} + {dist} - {geometry.r_in!r})"
+        field.setString(f, "F", f"Min({h!r}, {h!r}*{dist}/{r_g!r})")
         field.setAsBackgroundMesh(f)
         for opt in ("MeshSizeFromPoints", "MeshSizeFromCurvature", "MeshSizeExtendFromBoundary"):
             gmsh.option.setNumber(f"Mesh.{opt}", 0)
@@ -214,7 +225,7 @@ def _generate(geometry, spec: MeshSpec, path: Path) -> None:
 def _cache_path(geometry, spec: MeshSpec) -> Path:
     import gmsh  # the version is part of the key: a new gmsh may mesh differently
 
-    desc = f"{geometry.key()}|h={spec.h!r}|g={spec.grading!r}|v{_RECIPE_VERSION}|{gmsh.__version__}"
+    desc = f"{geometry.key()}|h={spec.h!r}|g={spec.grading!r}|l={spec.layer!r}|v{_RECIPE_VERSION}|{gmsh.__version__}"
     digest = hashlib.sha1(desc.encode()).hexdigest()[:16]
     return mesh_cache_dir() / f"{type(geometry).__name__.lower()}-{digest}.msh"
 
@@ -278,7 +289,8 @@ def _mesh_cached(geometry, spec: MeshSpec, use_disk: bool):
     return _read(path)
 
 
-def mesh_geometry(geometry, h: float, *, grading: float = 1.0 / 3.0, cache: bool = True):
+def mesh_geometry(geometry, h: float, *, grading: float = 1.0 / 3.0, layer: float = 0.0,
+                  cache: bool = True):
     """Mesh ``geometry`` with curved 6-node triangles.
 
     Parameters
@@ -289,6 +301,8 @@ def mesh_geometry(geometry, h: float, *, grading: float = 1.0 / 3.0, cache: bool
         Element size away from the inner ring (length).
     grading : float
         Grading radius as a fraction of the outer size (see module docstring).
+    layer : float
+        Boundary-layer width at the inner ring (see :class:`MeshSpec`).
     cache : bool
         Reuse (and write) ``.msh`` files under :func:`mesh_cache_dir`, keyed by
         geometry, resolution and gmsh version. Meshes are also memoised in-process.
@@ -298,7 +312,7 @@ def mesh_geometry(geometry, h: float, *, grading: float = 1.0 / 3.0, cache: bool
     skfem.MeshTri2
         With boundaries ``"inner"`` and ``"outer"``.
     """
-    spec = MeshSpec(h, grading)
+    spec = MeshSpec(h, grading, layer)
     limit = _outer_size(geometry)
     if spec.h > limit:
         raise ValueError(f"h must be <= the outer size {limit!r} of the domain, got {spec.h!r}")

@@ -20,7 +20,7 @@ import warnings
 
 import numpy as np
 
-from ._exceptions import NearResonanceWarning, ResonanceError
+from ._exceptions import NearResonanceWarning, ResonanceError, ToleranceError
 from ._validate import check_finite
 from .analytic import RAISE_AMPLIFICATION
 from .forms import assemble_load, assemble_operators
@@ -31,15 +31,19 @@ from .solution import Solution, richardson_estimate
 __all__ = ["solve"]
 
 _RESIDUAL_TOL = 1e-8  # relative residual of the direct solve that triggers refinement
-#: Amplification above which a solve warns. The 2D spectrum is dense (Weyl: ~50
-#: eigenvalues below the paper's μ at κ̃ = 6.2), so amplifications of 50–100 are
-#: typical there and harmless for symmetric data; 1e3 means a mode within 0.1%.
-WARN_AMPLIFICATION = 1e3
+#: A solve warns when μ is closer to a discrete eigenvalue than this fraction of
+#: the mean eigenvalue spacing. The 2D spectrum is dense: by Weyl's law the
+#: spacing is Δ ≈ 4π/(area·(1 + 1/(1+λ))), independent of μ (≈ 3.2 for the unit
+#: annulus at λ = 3), so the *typical* amplification μ/(Δ/2) grows like κ̃²
+#: (≈ 100 at the paper's κ̃ = 6.2, ≈ 4000 at κ̃ = 40) and is harmless for
+#: symmetric data; 1% of the spacing is an exceptional near-coincidence.
+WARN_SPACING_FRACTION = 1e-2
 
 
 @functools.lru_cache(maxsize=4)
 def _operators(geometry, spec: MeshSpec, degree: int):
-    return assemble_operators(mesh_geometry(geometry, spec.h, grading=spec.grading), degree)
+    mesh = mesh_geometry(geometry, spec.h, grading=spec.grading, layer=spec.layer)
+    return assemble_operators(mesh, degree)
 
 
 def _default_inner(geometry, d0):
@@ -80,16 +84,22 @@ def _nearest_eigenvalue(lu, Kii, Mii, mu, iters=4, seed=0):
     return mu + nu[np.argmin(np.abs(nu))]
 
 
-def _check_amplification(mu, mu_n):
+def _weyl_spacing(area: float, lam: float) -> float:
+    """Mean spacing of the Dirichlet eigenvalues of Δ + λ∇∇· on a domain of this area."""
+    return 4.0 * math.pi / (area * (1.0 + 1.0 / (1.0 + lam)))
+
+
+def _check_amplification(mu, mu_n, spacing):
     amp = math.inf if mu_n == mu else abs(mu_n) / abs(mu_n - mu)
     if amp >= RAISE_AMPLIFICATION:
         raise ResonanceError(
             f"mu = {mu!r} is at a discrete eigenvalue mu_n ≈ {mu_n!r} of the operator "
             f"(amplification {amp:.3g}): the system is singular"
         )
-    if amp >= WARN_AMPLIFICATION:
+    if abs(mu - mu_n) < WARN_SPACING_FRACTION * spacing:
         warnings.warn(
-            f"mu = {mu!r} is close to a discrete eigenvalue mu_n ≈ {mu_n!r} of the operator: "
+            f"mu = {mu!r} is close to a discrete eigenvalue mu_n ≈ {mu_n!r} of the operator "
+            f"(distance {abs(mu - mu_n):.3g}, mean spacing {spacing:.3g}): "
             f"response amplified by up to {amp:.3g}",
             NearResonanceWarning,
             stacklevel=3,
@@ -104,12 +114,14 @@ def solve(
     mu,
     mu_odd: float = 0.0,
     d0: float = 1.0,
-    degree: int = 2,
-    h: float,
+    degree: int | None = None,
+    h: float | None = None,
+    tol: float | None = None,
     body_force=None,
     inner=None,
     outer=None,
     grading: float = 1.0 / 3.0,
+    layer: float | None = None,
     check_resonance: bool = True,
     backend: str | None = None,
     estimate_error: bool = False,
@@ -132,15 +144,25 @@ def solve(
         the rotation by +90° (ε r̂ = θ̂); the system is then non-symmetric.
     d0 : float
         Inflation: the default inner data is ``d0 r̂`` (length).
-    degree : int
-        Lagrange degree 1–4 (vector field, both components).
-    h : float
+    degree : int, optional
+        Lagrange degree 1–4 (vector field, both components). Default 2 with
+        ``h``; chosen from ``tol`` otherwise.
+    h : float, optional
         Element size away from the inner ring (length); graded towards it.
+    tol : float, optional
+        Requested relative L2 error, in (0, 0.1). Instead of ``h``: degree and h
+        are chosen from the scene (wavelength 2π/κ, boundary layer 1/κ for μ < 0)
+        and h is refined until the Richardson estimate (reported as
+        ``Solution.error_estimate``) is below ``tol``; raises ToleranceError if
+        that fails within the refinement budget.
     body_force, inner, outer : callable, optional
         Maps points of shape (2, n) to vectors of shape (2, n): force density f,
         and Dirichlet data g_in (default d0 r̂) and g_out (default 0).
     grading : float
         Grading radius as a fraction of the outer size (see :mod:`screenfem.meshing`).
+    layer : float, optional
+        Boundary-layer width at the inner ring (length). Default: 1/κ for
+        constant μ < 0 with κ̃ > 3 (strong screening), else none.
     check_resonance : bool
         Estimate the nearest discrete eigenvalue when μ > 0 (a few extra
         back-substitutions); warn (NearResonanceWarning) or raise (ResonanceError).
@@ -154,6 +176,25 @@ def solve(
     -------
     Solution
     """
+    kw = dict(lam=lam, mu=mu, mu_odd=mu_odd, d0=d0, body_force=body_force, inner=inner,
+              outer=outer, check_resonance=check_resonance, backend=backend)
+    lam = check_finite("lam", lam)
+    if layer is None:
+        layer = _default_layer(geometry, mu, lam)
+    if tol is None:
+        if h is None:
+            raise ValueError("give either h (element size, length) or tol (relative L2 error)")
+        spec = MeshSpec(h, grading, layer)
+        return _solve_fixed(geometry, spec, 2 if degree is None else degree,
+                            estimate_error=estimate_error, **kw)
+    tol = check_finite("tol", tol)
+    if not 0.0 < tol < 0.1:
+        raise ValueError(f"tol must lie in (0, 0.1), got {tol!r}")
+    return _solve_to_tol(geometry, tol, degree, h, grading, layer, kw)
+
+
+def _solve_fixed(geometry, spec, degree, *, lam, mu, mu_odd, d0, body_force, inner, outer,
+                 check_resonance, backend, estimate_error) -> Solution:
     t_start = time.perf_counter()
     lam = check_finite("lam", lam)
     if lam <= -1.0:
@@ -162,13 +203,12 @@ def solve(
     mu = math.nan if mu_field is not None else check_finite("mu", mu)
     mu_odd = check_finite("mu_odd", mu_odd)
     d0 = check_finite("d0", d0)
-    spec = MeshSpec(h, grading)
     for name, fn in (("body_force", body_force), ("inner", inner), ("outer", outer)):
         if fn is not None and not callable(fn):
             raise ValueError(f"{name} must be a callable (2, n) -> (2, n), got {fn!r}")
 
     t0 = time.perf_counter()
-    mesh = mesh_geometry(geometry, spec.h, grading=spec.grading)
+    mesh = mesh_geometry(geometry, spec.h, grading=spec.grading, layer=spec.layer)
     t_mesh = time.perf_counter() - t0
     t0 = time.perf_counter()
     ops = _operators(geometry, spec, degree)
@@ -214,7 +254,8 @@ def solve(
     if check_resonance and mu > 0 and mu_odd == 0.0:
         Mii = ops.M[free][:, free]
         mu_n = float(_nearest_eigenvalue(lu, Kii, Mii, mu))
-        amp = _check_amplification(mu, mu_n)
+        area = float(ops.M[:n, :n].sum())  # ∫ 1 dx
+        amp = _check_amplification(mu, mu_n, _weyl_spacing(area, lam))
     t_diag = time.perf_counter() - t0
 
     timings = {
@@ -230,10 +271,52 @@ def solve(
         backend=lu.backend, nnz=int(Kii.nnz), factor_bytes=lu.memory_bytes,
     )
     if estimate_error:
-        coarse = solve(
-            geometry, lam=lam, mu=mu_field or mu, mu_odd=mu_odd, d0=d0, degree=degree,
-            h=2 * spec.h, body_force=body_force, inner=inner, outer=outer, grading=grading,
-            check_resonance=False, backend=backend,
+        coarse = _solve_fixed(
+            geometry, dataclasses.replace(spec, h=2 * spec.h), degree, lam=lam,
+            mu=mu_field or mu, mu_odd=mu_odd, d0=d0, body_force=body_force, inner=inner,
+            outer=outer, check_resonance=False, backend=backend, estimate_error=False,
         )
         sol = dataclasses.replace(sol, error_estimate=richardson_estimate(sol, coarse))
     return sol
+
+
+def _default_layer(geometry, mu, lam) -> float:
+    if callable(mu) or not mu < 0:
+        return 0.0
+    kappa = math.sqrt(-check_finite("mu", mu) / (1.0 + lam))
+    size = float(getattr(geometry, "outer_size", getattr(geometry, "r_out", 1.0)))
+    return 1.0 / kappa if kappa * size > 3.0 else 0.0
+
+
+def _degree_for(tol: float, kappa_tilde: float) -> int:
+    """Degree for a tolerance: higher degree wins once the error target is small
+    (work-precision measured here), and pollution at large κ̃ favours k ≥ 3."""
+    k = 2 if tol >= 1e-3 else 3 if tol >= 1e-6 else 4
+    return max(k, 3) if kappa_tilde > 30 else k
+
+
+#: Refinement steps tried by ``solve(..., tol=)`` before giving up.
+MAX_REFINEMENTS = 8
+
+
+def _solve_to_tol(geometry, tol, degree, h, grading, layer, kw) -> Solution:
+    size = float(getattr(geometry, "outer_size", getattr(geometry, "r_out", 1.0)))
+    mu, lam = kw["mu"], kw["lam"]
+    kappa = 0.0 if callable(mu) else math.sqrt(abs(check_finite("mu", mu)) / (1.0 + lam))
+    k = _degree_for(tol, kappa * size) if degree is None else degree
+    if h is None:
+        # about 2k elements per wavelength 2π/κ to start; never coarser than size/4
+        h = min(size / 4, 2 * math.pi / kappa / (2 * k)) if (kappa and mu > 0) else size / 4
+    history = []
+    for _ in range(MAX_REFINEMENTS):
+        sol = _solve_fixed(geometry, MeshSpec(h, grading, layer), k, estimate_error=True, **kw)
+        est = sol.error_estimate
+        history.append((h, sol.ndofs, est))
+        if est <= tol:
+            return sol
+        # error ≈ C h^(k+1): jump to the predicted h, with a safety factor
+        h *= float(np.clip(0.8 * (tol / est) ** (1.0 / (k + 1)), 0.2, 0.8))
+    raise ToleranceError(
+        f"tol = {tol:g} not reached with degree {k} after {MAX_REFINEMENTS} refinements "
+        f"(h, DOFs, estimate): {history}"
+    )

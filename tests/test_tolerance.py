@@ -1,0 +1,59 @@
+"""solve(..., tol=): degree and h chosen from the scene, verified a posteriori."""
+
+import numpy as np
+import pytest
+
+import screenfem as sf
+
+
+def _case(r_in, kappa_tilde, screened, tol, lam=3.0):
+    mu = sf.mu_from_kappa_tilde(kappa_tilde, r_out=1.0, lam=lam, screened=screened)
+    sol = sf.solve(sf.Annulus(r_in, 1.0), lam=lam, mu=mu, tol=tol)
+    true = sf.errors(sol, sf.RadialField(r_in, 1.0, lam, mu)).l2
+    return sol, true
+
+
+CASES = [
+    (0.1, 6.2, False, 1e-3),    # the benchmark scene
+    (0.1, 6.2, False, 1e-6),
+    (0.1, 30.0, True, 1e-4),    # strong screening: boundary layer 1/κ at the ring
+    (0.95, 6.2, False, 1e-4),   # thin annulus
+]
+SLOW = [
+    (1e-4, 6.2, False, 1e-3),   # tiny grain
+    (0.1, 1e3, True, 1e-3),     # κ̃ = 1e3: layer of width 1e-3 r_out
+    (0.1, 25.0, False, 1e-3),   # pollution regime
+]
+
+
+def _check(sol, true, tol):
+    assert true <= tol, (true, tol, sol.degree, sol.h)
+    # the estimate is an honest report of the error: within a factor 3 either way
+    assert true / 3 < sol.error_estimate < 3 * true, (sol.error_estimate, true)
+
+
+@pytest.mark.parametrize(("r_in", "kt", "screened", "tol"), CASES)
+def test_tol_is_met_and_estimate_is_honest(r_in, kt, screened, tol):
+    sol, true = _case(r_in, kt, screened, tol)
+    _check(sol, true, tol)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("r_in", "kt", "screened", "tol"), SLOW)
+def test_tol_extreme_cases(r_in, kt, screened, tol):
+    sol, true = _case(r_in, kt, screened, tol)
+    _check(sol, true, tol)
+
+
+def test_strong_screening_profile_does_not_oscillate():
+    sol, _ = _case(0.1, 30.0, True, 1e-4)
+    r = 0.1 + np.geomspace(1e-4, 0.9, 30)
+    p = sol.radial_profile(r, n_theta=32)
+    assert np.all(np.diff(p) < 1e-6) and p.min() > -1e-6
+
+
+def test_tol_validation():
+    with pytest.raises(ValueError, match="tol"):
+        sf.solve(sf.Annulus(0.1, 1.0), lam=3.0, mu=1.0, tol=0.5)
+    with pytest.raises(ValueError, match="give either h"):
+        sf.solve(sf.Annulus(0.1, 1.0), lam=3.0, mu=1.0)
