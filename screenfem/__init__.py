@@ -30,6 +30,7 @@ from .odd import (
     odd_radial_displacement_derivative,
 )
 from .radial import RadialConvergenceError, RadialSolution, solve_radial
+from .response import Method, Response, response
 from .solution import ErrorNorms, Solution, errors, richardson_estimate
 from .solve import solve
 from .spectrum import Spectrum, spectrum
@@ -51,6 +52,7 @@ __all__ = [
     "kappa_tilde_from_mu",
     "lam_from_poisson",
     "mesh_geometry",
+    "Method",
     "mu_from_kappa",
     "mu_from_kappa_tilde",
     "NearResonanceWarning",
@@ -68,6 +70,8 @@ __all__ = [
     "RadialSolution",
     "resonance_amplification",
     "ResonanceError",
+    "Response",
+    "response",
     "richardson_estimate",
     "Solution",
     "solve",
