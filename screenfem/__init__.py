@@ -21,7 +21,13 @@ from .analytic import (
     radial_displacement_derivative,
     resonance_amplification,
 )
+from .fit import Branch, KappaFit, Model, fit_kappa
+from .fit_fem import LamMuFit, fit_lam_mu
+from .fit_odd import OddFit, OddFree, fit_odd
+from .fit_shells import ShellFit, fit_kappa_shells
 from .geometry import Annulus, Domain, EllipticAnnulus, OutlineDomain, PerturbedAnnulus
+from .inflation_io import InflationData, inflation_from_dumps, write_inflation_dumps
+from .lammps_io import read_dump, read_dumps, write_dump, write_extxyz
 from .meshing import mesh_geometry
 from .odd import (
     OddRadialField,
@@ -29,6 +35,7 @@ from .odd import (
     odd_radial_displacement,
     odd_radial_displacement_derivative,
 )
+from .profiles import RadialProfile, coarse_grain, profile_from_result, radial_profile
 from .radial import RadialConvergenceError, RadialSolution, solve_radial
 from .response import Method, Response, response
 from .solution import ErrorNorms, Solution, errors, richardson_estimate
@@ -44,39 +51,60 @@ __all__ = [
     "__version__",
     "Annulus",
     "bessel_resonances",
+    "Branch",
+    "coarse_grain",
     "Domain",
     "EllipticAnnulus",
     "ErrorNorms",
     "errors",
+    "fit_kappa",
+    "fit_kappa_shells",
+    "fit_lam_mu",
+    "inflation_from_dumps",
+    "InflationData",
     "kappa_from_mu",
     "kappa_tilde_from_mu",
+    "KappaFit",
     "lam_from_poisson",
+    "LamMuFit",
     "mesh_geometry",
     "Method",
+    "Model",
     "mu_from_kappa",
     "mu_from_kappa_tilde",
     "NearResonanceWarning",
     "odd_coefficient_matrix",
     "odd_radial_displacement",
     "odd_radial_displacement_derivative",
+    "OddFit",
+    "OddFree",
     "OddRadialField",
     "OutlineDomain",
     "PerturbedAnnulus",
     "poisson_from_lam",
+    "profile_from_result",
     "radial_displacement",
     "radial_displacement_derivative",
+    "radial_profile",
     "RadialConvergenceError",
     "RadialField",
+    "RadialProfile",
     "RadialSolution",
+    "read_dump",
+    "read_dumps",
     "resonance_amplification",
     "ResonanceError",
     "Response",
     "response",
     "richardson_estimate",
+    "ShellFit",
     "Solution",
     "solve",
     "solve_radial",
     "Spectrum",
     "spectrum",
     "ToleranceError",
+    "write_dump",
+    "write_extxyz",
+    "write_inflation_dumps",
 ]

@@ -46,6 +46,7 @@ def _clear_caches():
     solve_mod = importlib.import_module("screenfem.solve")
 
     meshing._mesh_cached.cache_clear()
+    meshing._mesh_order.cache_clear()
     solve_mod._operators.cache_clear()
 
 

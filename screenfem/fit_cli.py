@@ -3,7 +3,7 @@
     screenfem fit --lammps BEFORE.dump AFTER.dump --wall-radius R
                   [--center X Y] [--inflated ID] [--bins N] [--branch screened] [--json]
 
-Pipeline: :func:`screenfem.lammps_io.inflation_from_dumps` (pair by id;
+Pipeline: :func:`screenfem.inflation_io.inflation_from_dumps` (pair by id;
 inflated particle = the one whose radius grew; r_in, d0 from it) →
 :func:`screenfem.profiles.profile_from_result` (N equal bins on
 [r_in, r_out], rattlers flagged in a ``rattler`` column excluded) →
@@ -18,7 +18,7 @@ import json
 import sys
 
 from .fit import Branch, fit_kappa
-from .lammps_io import inflation_from_dumps
+from .inflation_io import inflation_from_dumps
 from .profiles import profile_from_result
 
 __all__ = ["main"]

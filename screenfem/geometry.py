@@ -57,6 +57,20 @@ class Annulus:
         """A stable textual description used to key the mesh cache."""
         return f"annulus:r_in={self.r_in!r}:r_out={self.r_out!r}:c={self.center!r}"
 
+    def project_inner(self, x: np.ndarray) -> np.ndarray:
+        """Points (2, n) moved radially onto the inner circle."""
+        return _onto_circle(x, self.center, self.r_in)
+
+    def project_outer(self, x: np.ndarray) -> np.ndarray:
+        """Points (2, n) moved radially onto the outer circle."""
+        return _onto_circle(x, self.center, self.r_out)
+
+
+def _onto_circle(x, center, radius):
+    c = np.asarray(center, dtype=float)[:, None]
+    d = x - c
+    return c + d * (radius / np.hypot(d[0], d[1]))
+
 
 def _check_center(name, c) -> tuple[float, float]:
     from ._validate import check_finite
@@ -116,6 +130,15 @@ class _Outlined:
     @property
     def inner_center(self) -> tuple[float, float]:
         return self.offset
+
+    def project_inner(self, x: np.ndarray) -> np.ndarray:
+        """Points (2, n) moved radially onto the inner circle."""
+        return _onto_circle(x, self.offset, self.r_in)
+
+    def project_outer(self, x: np.ndarray):
+        """Points (2, n) moved onto the exact outer curve, or None where only
+        the meshed (spline) curve is known."""
+        return None
 
     @property
     def is_axisymmetric(self) -> bool:
@@ -186,6 +209,12 @@ class PerturbedAnnulus(_Outlined):
         """The unperturbed outer radius (length)."""
         return self.r_out_nominal
 
+    def project_outer(self, x: np.ndarray) -> np.ndarray:
+        """Points (2, n) moved radially (about the origin) onto r(θ)."""
+        theta = np.arctan2(x[1], x[0])
+        r = self.radius(theta)
+        return np.stack([r * np.cos(theta), r * np.sin(theta)])
+
     def radius(self, theta) -> np.ndarray:
         """r(θ) of the outer boundary (length)."""
         theta = np.asarray(theta, dtype=float)
@@ -225,6 +254,10 @@ class EllipticAnnulus(_Outlined):
     def outline(self, n: int = 256) -> np.ndarray:
         t = 2 * np.pi * np.arange(n) / n
         return np.stack([self.a * np.cos(t), self.b * np.sin(t)], axis=1)
+
+    def project_outer(self, x: np.ndarray) -> np.ndarray:
+        """Points (2, n) scaled about the centre onto the ellipse."""
+        return x / np.hypot(x[0] / self.a, x[1] / self.b)
 
     def key(self) -> str:
         return f"ellipse:{self.r_in!r}:{self.a!r}:{self.b!r}:{self.offset!r}"

@@ -279,6 +279,40 @@ def _read(path: Path):
     return dataclasses.replace(m2, doflocs=doflocs).with_boundaries(boundaries)
 
 
+def _lift_quartic(mesh2, geometry):
+    """Quartic-geometry mesh (15-node triangles) from a quadratic one.
+
+    Every node is placed by the quadratic map (so the quartic map equals it in
+    the interior, a smooth choice), then the edge nodes of boundary facets are
+    moved onto the exact curve where the geometry knows it. The move is
+    O(h³), so the map's derivatives stay bounded and P3/P4 elements keep their
+    optimal rates (with quadratic geometry P4 is capped at ~4).
+    """
+    from skfem import ElementTriP4, MeshTri2
+
+    @dataclasses.dataclass(repr=False)
+    class MeshTri4(MeshTri2):
+        elem: type = ElementTriP4
+
+    m4 = MeshTri4.from_mesh(mesh2).with_boundaries(mesh2.boundaries)
+    doflocs = m4.doflocs.copy()
+    for name in ("inner", "outer"):
+        facets = m4.boundaries[name]
+        # vertices too: gmsh put them on its spline, which is not the exact curve
+        dofs = np.concatenate([np.unique(m4.facets[:, facets]),
+                               m4.dofs.get_facet_dofs(facets).flatten()])
+        moved = getattr(geometry, f"project_{name}")(doflocs[:, dofs])
+        if moved is not None:
+            doflocs[:, dofs] = moved
+    return dataclasses.replace(m4, doflocs=doflocs).with_boundaries(mesh2.boundaries)
+
+
+@functools.lru_cache(maxsize=16)
+def _mesh_order(geometry, spec: MeshSpec, use_disk: bool, order: int):
+    mesh2 = _mesh_cached(geometry, spec, use_disk)
+    return mesh2 if order == 2 else _lift_quartic(mesh2, geometry)
+
+
 @functools.lru_cache(maxsize=32)
 def _mesh_cached(geometry, spec: MeshSpec, use_disk: bool):
     path = _cache_path(geometry, spec)
@@ -290,7 +324,7 @@ def _mesh_cached(geometry, spec: MeshSpec, use_disk: bool):
 
 
 def mesh_geometry(geometry, h: float, *, grading: float = 1.0 / 3.0, layer: float = 0.0,
-                  cache: bool = True):
+                  order: int = 2, cache: bool = True):
     """Mesh ``geometry`` with curved 6-node triangles.
 
     Parameters
@@ -303,17 +337,22 @@ def mesh_geometry(geometry, h: float, *, grading: float = 1.0 / 3.0, layer: floa
         Grading radius as a fraction of the outer size (see module docstring).
     layer : float
         Boundary-layer width at the inner ring (see :class:`MeshSpec`).
+    order : int
+        Geometry order: 2 (6-node triangles from gmsh) or 4 (15-node triangles
+        with edge nodes on the exact curves; use with degree ≥ 3).
     cache : bool
         Reuse (and write) ``.msh`` files under :func:`mesh_cache_dir`, keyed by
         geometry, resolution and gmsh version. Meshes are also memoised in-process.
 
     Returns
     -------
-    skfem.MeshTri2
+    skfem.MeshTri2 (or its 15-node subclass for ``order=4``)
         With boundaries ``"inner"`` and ``"outer"``.
     """
+    if order not in (2, 4):
+        raise ValueError(f"order must be 2 or 4, got {order!r}")
     spec = MeshSpec(h, grading, layer)
     limit = _outer_size(geometry)
     if spec.h > limit:
         raise ValueError(f"h must be <= the outer size {limit!r} of the domain, got {spec.h!r}")
-    return _mesh_cached(geometry, spec, bool(cache))
+    return _mesh_order(geometry, spec, bool(cache), order)

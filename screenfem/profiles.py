@@ -8,7 +8,9 @@ theory can be compared with:
   standard error of each bin mean and the number of particles in it (Mondal
   et al., *Experimental and numerical verification of anomalous screening
   theory in granular matter*, Fig. 3(c,f)). r_in, r_out and d0 are taken from
-  the data, never fitted.
+  the data, never fitted. The azimuthal component d·θ̂ is averaged alongside
+  (``RadialProfile.d_theta``), the second input of the odd fit
+  (:mod:`screenfem.fit_odd`).
 * :func:`coarse_grain` — a continuum field :math:`\mathbf d(\mathbf x)` at
   arbitrary points (e.g. FEM mesh nodes) by normalised Gaussian kernel
   averaging, so DEM and FEM fields can be compared point by point.
@@ -18,7 +20,7 @@ DEM stores them); evaluation points have shape (2, n) (as scikit-fem stores
 mesh nodes); the coarse-grained field is returned with shape (2, n).
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -36,7 +38,7 @@ __all__ = [
 
 @dataclass(frozen=True, eq=False)
 class RadialProfile:
-    """Angle-averaged radial displacement in radial bins.
+    r"""Angle-averaged radial displacement in radial bins.
 
     Attributes
     ----------
@@ -60,6 +62,11 @@ class RadialProfile:
         Inner radius, outer radius, imposed displacement (length), from the data.
     center : ndarray, shape (2,)
         Origin of r.
+    d_theta, d_theta_err : ndarray, shape (nbins,)
+        The same for the azimuthal component :math:`\mathbf d\cdot\hat\theta/d_0`,
+        θ̂ counter-clockwise (θ̂ = ε r̂, ε the rotation by +90°, as in
+        :mod:`screenfem.odd`): zero up to noise unless the response is odd
+        (chiral). Empty when the profile was built without it.
     """
 
     edges: np.ndarray
@@ -72,6 +79,44 @@ class RadialProfile:
     r_out: float
     d0: float
     center: np.ndarray
+    d_theta: np.ndarray = field(default_factory=lambda: np.empty(0))
+    d_theta_err: np.ndarray = field(default_factory=lambda: np.empty(0))
+
+    def _weights(self, err):
+        with np.errstate(divide="ignore"):
+            w = 1.0 / err**2
+        finite = np.isfinite(w)
+        if not np.any(finite):
+            return np.ones_like(err)
+        w[~finite] = w[finite].max()
+        return w
+
+    def _kept(self, min_count):
+        if min_count < 2:
+            raise ValueError(
+                f"min_count must be >= 2 (a standard error needs 2 particles), got {min_count}"
+            )
+        keep = self.counts >= min_count
+        if not np.any(keep):
+            raise ValueError(f"no radial bin holds >= {min_count} particles; use fewer bins")
+        return keep
+
+    def fit_inputs_odd(self, min_count: int = 3):
+        """``(r, u, v, weights_u, weights_v)`` for :func:`screenfem.fit_odd.fit_odd`.
+
+        As :meth:`fit_inputs`, with the azimuthal component v = ``d_theta``
+        and its weights 1/``d_theta_err``² beside the radial ones.
+        """
+        if self.d_theta.shape != self.d.shape:
+            raise ValueError("this profile carries no azimuthal component (d_theta)")
+        keep = self._kept(min_count)
+        return (
+            self.r[keep],
+            self.d[keep],
+            self.d_theta[keep],
+            self._weights(self.d_err[keep]),
+            self._weights(self.d_theta_err[keep]),
+        )
 
     def fit_inputs(self, min_count: int = 3):
         """``(r, d, weights)`` for :func:`screenfem.fit.fit_kappa` (d already divided by d0).
@@ -80,22 +125,8 @@ class RadialProfile:
         1/d_err², with a bin of zero spread given the largest finite weight
         so that it cannot dominate the fit with an infinite one.
         """
-        if min_count < 2:
-            raise ValueError(
-                f"min_count must be >= 2 (a standard error needs 2 particles), got {min_count}"
-            )
-        keep = self.counts >= min_count
-        if not np.any(keep):
-            raise ValueError(f"no radial bin holds >= {min_count} particles; use fewer bins")
-        r, d, err = self.r[keep], self.d[keep], self.d_err[keep]
-        with np.errstate(divide="ignore"):
-            w = 1.0 / err**2
-        finite = np.isfinite(w)
-        if not np.any(finite):
-            w = np.ones_like(r)
-        else:
-            w[~finite] = w[finite].max()
-        return r, d, w
+        keep = self._kept(min_count)
+        return self.r[keep], self.d[keep], self._weights(self.d_err[keep])
 
 
 def _as_points(name, a, n=None):
@@ -224,20 +255,28 @@ def radial_profile(
     u = x1 - x0
     with np.errstate(invalid="ignore", divide="ignore"):
         d = np.einsum("ij,ij->i", u, rel) / r
+        # θ̂ = ε r̂ = (−y, x)/r: d·θ̂ = (x u_y − y u_x)/r
+        dt = (rel[:, 0] * u[:, 1] - rel[:, 1] * u[:, 0]) / r
     use = ~exclude & (r > 0) & (r >= edges[0]) & (r <= edges[-1])
-    r, d = r[use], d[use] / d0
+    r, d, dt = r[use], d[use] / d0, dt[use] / d0
     # Right edge inclusive in the last bin, as np.histogram does.
     b = np.clip(np.searchsorted(edges, r, side="right") - 1, 0, edges.size - 2)
     nb = edges.size - 1
     counts = np.bincount(b, minlength=nb)
-    s1 = np.bincount(b, weights=d, minlength=nb)
     sr = np.bincount(b, weights=r, minlength=nb)
+
+    def mean_and_err(values):
+        with np.errstate(invalid="ignore", divide="ignore"):
+            mean = np.bincount(b, weights=values, minlength=nb) / counts
+            dev2 = np.bincount(b, weights=(values - mean[b]) ** 2, minlength=nb)
+            err = np.sqrt(dev2 / (counts - 1) / counts)
+        err[counts < 2] = np.nan
+        return mean, err
+
+    mean, err = mean_and_err(d)
+    mean_t, err_t = mean_and_err(dt)
     with np.errstate(invalid="ignore", divide="ignore"):
-        mean = s1 / counts
         rmean = sr / counts
-        dev2 = np.bincount(b, weights=(d - mean[b]) ** 2, minlength=nb)
-        err = np.sqrt(dev2 / (counts - 1) / counts)
-    err[counts < 2] = np.nan
     return RadialProfile(
         edges=edges,
         centers=0.5 * (edges[1:] + edges[:-1]),
@@ -249,6 +288,8 @@ def radial_profile(
         r_out=r_out,
         d0=d0,
         center=np.array(c, dtype=float),
+        d_theta=mean_t,
+        d_theta_err=err_t,
     )
 
 
@@ -258,7 +299,7 @@ def profile_from_result(result, bins: int | np.ndarray = 20, *, center=None) -> 
     Uses only the attributes ``positions_before``, ``positions_after`` (N, 2),
     ``inflated`` (row index), ``r_in``, ``r_out``, ``d0`` and ``rattlers``
     (bool, N) — those of ``screenfem.dem.InflationResult`` and of
-    :class:`screenfem.lammps_io.InflationData`. r is measured from the
+    :class:`screenfem.inflation_io.InflationData`. r is measured from the
     inflated particle's position before inflation unless ``center`` is given
     (pass ``result.center`` to use the container centre instead).
     """

@@ -42,8 +42,14 @@ WARN_SPACING_FRACTION = 1e-2
 
 @functools.lru_cache(maxsize=4)
 def _operators(geometry, spec: MeshSpec, degree: int):
-    mesh = mesh_geometry(geometry, spec.h, grading=spec.grading, layer=spec.layer)
+    mesh = mesh_geometry(geometry, spec.h, grading=spec.grading, layer=spec.layer,
+                         order=geometry_order(degree))
     return assemble_operators(mesh, degree)
+
+
+def geometry_order(degree: int) -> int:
+    """Geometry order used with a Lagrange degree: quadratic for P1/P2, quartic above."""
+    return 4 if degree >= 3 else 2
 
 
 def _default_inner(geometry, d0):
@@ -208,7 +214,8 @@ def _solve_fixed(geometry, spec, degree, *, lam, mu, mu_odd, d0, body_force, inn
             raise ValueError(f"{name} must be a callable (2, n) -> (2, n), got {fn!r}")
 
     t0 = time.perf_counter()
-    mesh = mesh_geometry(geometry, spec.h, grading=spec.grading, layer=spec.layer)
+    mesh = mesh_geometry(geometry, spec.h, grading=spec.grading, layer=spec.layer,
+                         order=geometry_order(degree))
     t_mesh = time.perf_counter() - t0
     t0 = time.perf_counter()
     ops = _operators(geometry, spec, degree)

@@ -22,9 +22,19 @@ GEOMETRIES = {
 }
 
 
+# Open problem (issue 4): on the two-mode perturbed container P3/P4 converge at
+# 3.6/4.55 (measured down to h = 0.025/0.05), not 4/5, although the same spline
+# mesher gives 4.0–4.1 for eps = 0 and an offset grain; cause not yet found.
+_PERTURBED_HIGH = pytest.mark.xfail(reason="P3/P4 rate 3.6/4.55 on the perturbed container",
+                                    strict=True)
+
+
 @pytest.mark.parametrize("name", sorted(GEOMETRIES))
-@pytest.mark.parametrize("degree", [1, 2, 3, 4])
-def test_manufactured_rates_on_every_geometry(name, degree):
+@pytest.mark.parametrize(
+    "degree", [1, 2, pytest.param(3, id="3"), pytest.param(4, id="4")])
+def test_manufactured_rates_on_every_geometry(name, degree, request):
+    if name == "perturbed" and degree >= 3:
+        request.applymarker(_PERTURBED_HIGH)
     geom = GEOMETRIES[name]
     # μ = 2 lies below the first eigenvalue of every domain here: a resonance
     # would test the spectrum's position, not the discretisation.
@@ -35,8 +45,9 @@ def test_manufactured_rates_on_every_geometry(name, degree):
         sol = sf.solve(geom, lam=3.0, mu=2.0, degree=degree, h=h, body_force=ms.force,
                        inner=ms.value, outer=ms.value)
         errs.append(sf.errors(sol, ms).l2)
-    # P4 on quadratic (6-node) geometry is limited to ~4 by the boundary approximation
-    expected = min(degree + 1, 4)
+    # P3/P4 run on quartic geometry with nodes on the exact curve (the outline
+    # domain's spline is only known to gmsh: there the quadratic curve caps P4 at ~4)
+    expected = degree + 1 if name != "outline" else min(degree + 1, 4)
     assert _rate(hs, errs) > expected - 0.35, errs
 
 

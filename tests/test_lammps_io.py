@@ -2,20 +2,12 @@
 
 import re
 import shlex
-from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
-from screenfem.lammps_io import (
-    inflation_from_dumps,
-    read_dump,
-    read_dumps,
-    write_dump,
-    write_extxyz,
-    write_inflation_dumps,
-)
-from screenfem.profiles import profile_from_result
+from screenfem.inflation_io import inflation_from_dumps
+from screenfem.lammps_io import read_dump, read_dumps, write_dump, write_extxyz
 
 HAND = """\
 ITEM: TIMESTEP
@@ -115,37 +107,6 @@ def test_dump_round_trip_exact(tmp_path, precision):
     np.testing.assert_array_equal(s.ids, ids)
     np.testing.assert_array_equal(s.column("type"), types)
     assert read_dump(path).timestep == 6
-
-
-def test_inflation_dump_pair_from_result_round_trip(tmp_path):
-    rng = np.random.default_rng(3)  # seed: arbitrary
-    n = 800
-    x0 = rng.uniform(-20, 20, (n, 2))
-    x0[17] = [0.2, -0.1]
-    x1 = x0 + 1e-3 * rng.standard_normal((n, 2))
-    res = SimpleNamespace(
-        positions_before=x0,
-        positions_after=x1,
-        radii=rng.uniform(0.4, 0.6, n),
-        inflated=17,
-        r_in=0.55,
-        r_out=30.0,
-        d0=0.05,
-        center=np.array([0.0, 0.0]),
-        rattlers=rng.random(n) < 0.1,
-        pressure=2e-7,
-    )
-    b, a = str(tmp_path / "b.dump"), str(tmp_path / "a.dump")
-    write_inflation_dumps(res, b, a)
-    data = inflation_from_dumps(b, a, wall_radius=30.0)
-    assert data.inflated == 17
-    assert data.inflated_id == 18
-    assert data.r_in == 0.55
-    assert abs(data.d0 - 0.05) < 1e-15
-    np.testing.assert_array_equal(data.rattlers, res.rattlers)
-    p_direct, p_file = profile_from_result(res, bins=12), profile_from_result(data, bins=12)
-    np.testing.assert_array_equal(p_file.counts, p_direct.counts)
-    np.testing.assert_allclose(p_file.d, p_direct.d, rtol=1e-12, atol=0)
 
 
 def test_extxyz_header_and_values(tmp_path):

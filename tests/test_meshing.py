@@ -39,9 +39,10 @@ def test_cache_reuses_file(tmp_path, monkeypatch):
     files = list(tmp_path.glob("*.msh"))
     assert len(files) == 1
     stamp = files[0].stat().st_mtime_ns
-    from screenfem.meshing import _mesh_cached
+    from screenfem.meshing import _mesh_cached, _mesh_order
 
     _mesh_cached.cache_clear()
+    _mesh_order.cache_clear()
     m2 = mesh_geometry(geom, 0.3)
     assert files[0].stat().st_mtime_ns == stamp
     np.testing.assert_array_equal(m1.doflocs, m2.doflocs)

@@ -164,3 +164,31 @@ def test_coarse_grain_result_normalised_and_masked():
     )
     out = coarse_grain_result(res, np.array([[30.0, 1.0], [30.0, 1.5]]), width=2.0)
     np.testing.assert_allclose(out, 0.5, rtol=1e-12)
+
+
+def test_azimuthal_component_recovers_odd_field_and_fit_inputs_odd():
+    from screenfem.odd import odd_radial_displacement
+
+    # seed 13: arbitrary; 20000 particles give ~1000 per bin
+    x0, c = _disk_particles(20000, seed=13)
+    rel = x0[1:] - c
+    r = np.hypot(*rel.T)
+    kw = dict(r_in=R_IN, r_out=R_OUT, lam=0.0, mu=(6.2 / R_OUT) ** 2, mu_odd=10.0 / R_OUT**2)
+    u, v = odd_radial_displacement(r, d0=D0, **kw)
+    rng = np.random.default_rng(14)  # seed: arbitrary
+    sigma = 0.02 * D0
+    e_r, e_t = rel / r[:, None], np.column_stack([-rel[:, 1], rel[:, 0]]) / r[:, None]
+    x1 = x0.copy()
+    x1[1:] += (u + sigma * rng.standard_normal(r.size))[:, None] * e_r
+    x1[1:] += (v + sigma * rng.standard_normal(r.size))[:, None] * e_t
+    p = radial_profile(x0, x1, r_in=R_IN, r_out=R_OUT, d0=D0, inflated=0, bins=20)
+    ok = p.counts > 1
+    exact_u, exact_v = odd_radial_displacement(p.r[ok], d0=1.0, **kw)
+    assert np.max(np.abs((p.d[ok] - exact_u) / p.d_err[ok])) < 4.0
+    assert np.max(np.abs((p.d_theta[ok] - exact_v) / p.d_theta_err[ok])) < 4.0
+    assert np.max(np.abs(exact_v)) > 20 * np.max(p.d_theta_err[ok])  # the signal is resolved
+    rr, uu, vv, wu, wv = p.fit_inputs_odd()
+    np.testing.assert_array_equal(uu, p.d[p.counts >= 3])
+    np.testing.assert_array_equal(vv, p.d_theta[p.counts >= 3])
+    np.testing.assert_allclose(wv, 1.0 / p.d_theta_err[p.counts >= 3] ** 2, rtol=1e-14)
+    assert rr.shape == wu.shape
