@@ -77,28 +77,47 @@ def locate(mesh, x, *, candidates: int = 12):
     tind = np.full(x.shape[1], -1)
     X = np.full(x.shape, np.nan)
     best = np.full(x.shape[1], np.inf)  # smallest outside-distance seen per point
-    todo = np.arange(x.shape[1])
-    tried = 0
-    # On strongly graded meshes the containing element's centroid need not be among
-    # the nearest few: widen the candidate set for the points still unresolved.
-    for k in (candidates, 8 * candidates, 64 * candidates):
-        k = min(k, mesh.nelements)
-        if todo.size == 0 or tried >= k:
+    # No element contains a point farther from every centroid than the largest
+    # element diameter: such points are outside, without any Newton solve.
+    dmin, _ = tree.query(x.T, k=1)
+    far = dmin > diam.max()
+    todo = np.nonzero(~far)[0]
+
+    def record(pts, cand, Xc):
+        """Keep, per point, the candidate with the smallest outside-distance."""
+        out = _outside(Xc)
+        better = out < best[pts]
+        upd = pts[better]
+        best[upd], tind[upd], X[:, upd] = out[better], cand[better], Xc[:, better]
+
+    # Round 1: nearest candidates one at a time; almost every point is found in
+    # its first or second candidate, so the set to test shrinks at once.
+    k = min(candidates, mesh.nelements)
+    _, near = tree.query(x[:, todo].T, k=k)
+    near = near.reshape(todo.size, k)
+    for j in range(k):
+        if todo.size == 0:
             break
-        _, near = tree.query(x[:, todo].T, k=k)
-        near = near.reshape(todo.size, k)
-        for j in range(tried, k):
-            if todo.size == 0:
-                break
-            cand = near[:, j]
-            Xc = _newton(mapping, x[:, todo], cand, diam[cand])
-            out = _outside(Xc)
-            better = out < best[todo]
-            upd = todo[better]
-            best[upd], tind[upd], X[:, upd] = out[better], cand[better], Xc[:, better]
-            keep = ~(out <= _INSIDE_TOL)
-            todo, near = todo[keep], near[keep]
-        tried = k
+        cand = near[:, j]
+        record(todo, cand, _newton(mapping, x[:, todo], cand, diam[cand]))
+        keep = ~(best[todo] <= _INSIDE_TOL)
+        todo, near = todo[keep], near[keep]
+    # Points just outside a curved boundary are settled by their nearest elements;
+    # the rest (strongly graded meshes) get wider candidate sets, solved in one go.
+    todo = todo[~(best[todo] <= _OUTSIDE_TOL)]
+    for kk in (8 * candidates, 64 * candidates):
+        kk = min(kk, mesh.nelements)
+        if todo.size == 0 or kk <= k:
+            break
+        _, near = tree.query(x[:, todo].T, k=kk)
+        near = near.reshape(todo.size, kk)[:, k:]
+        pts, cand = np.repeat(todo, near.shape[1]), near.ravel()
+        Xc = _newton(mapping, x[:, pts], cand, diam[cand])
+        j = np.argmin(_outside(Xc).reshape(near.shape), axis=1)  # best candidate per point
+        pick = np.arange(todo.size) * near.shape[1] + j
+        record(todo, cand[pick], Xc[:, pick])
+        todo = todo[~(best[todo] <= _OUTSIDE_TOL)]
+        k = kk
     todo = np.nonzero(~(best <= _OUTSIDE_TOL))[0]
     if todo.size:
         bad = x[:, todo[:3]].T.tolist()

@@ -312,17 +312,25 @@ def _solve_to_tol(geometry, tol, degree, h, grading, layer, kw) -> Solution:
     kappa = 0.0 if callable(mu) else math.sqrt(abs(check_finite("mu", mu)) / (1.0 + lam))
     k = _degree_for(tol, kappa * size) if degree is None else degree
     if h is None:
-        # about 2k elements per wavelength 2π/κ to start; never coarser than size/4
-        h = min(size / 4, 2 * math.pi / kappa / (2 * k)) if (kappa and mu > 0) else size / 4
+        # about 2k + 2 elements per wavelength 2π/κ to start, never coarser than
+        # size/6: the 2h comparison mesh must already be in the asymptotic range
+        h = min(size / 6, 2 * math.pi / kappa / (2 * k + 2)) if (kappa and mu > 0) else size / 6
     history = []
     for _ in range(MAX_REFINEMENTS):
-        sol = _solve_fixed(geometry, MeshSpec(h, grading, layer), k, estimate_error=True, **kw)
+        # Resonance warnings of the trial meshes are not the user's concern;
+        # only those of the returned solution are re-issued.
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            sol = _solve_fixed(geometry, MeshSpec(h, grading, layer), k, estimate_error=True, **kw)
         est = sol.error_estimate
         history.append((h, sol.ndofs, est))
         if est <= tol:
+            for w in caught:
+                warnings.warn(w.message, w.category, stacklevel=3)
             return sol
         # error ≈ C h^(k+1): jump to the predicted h, with a safety factor
-        h *= float(np.clip(0.8 * (tol / est) ** (1.0 / (k + 1)), 0.2, 0.8))
+        # (at most a factor ~3 per step: an early estimate can be pessimistic)
+        h *= float(np.clip(0.8 * (tol / est) ** (1.0 / (k + 1)), 0.35, 0.8))
     raise ToleranceError(
         f"tol = {tol:g} not reached with degree {k} after {MAX_REFINEMENTS} refinements "
         f"(h, DOFs, estimate): {history}"

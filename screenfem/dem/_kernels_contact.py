@@ -1,0 +1,338 @@
+"""numba kernels of the disk DEM (no Python objects inside).
+
+Everything here works on flat numpy arrays in the *internal* particle order,
+which is re-sorted by cell at every neighbour-list rebuild so that particles
+close in space are close in memory.  ``ids[a]`` is the original index of the
+particle stored at slot ``a``.  The Python wrappers in :mod:`screenfem.dem.system`
+own validation, buffer sizes, progress and I/O; the kernels only return status
+codes (see the ``STATUS_*`` constants).
+
+Contact law (one pair, overlap :math:`\\delta = r_i + r_j - |x_i - x_j| > 0`,
+:math:`R = r_i r_j / (r_i + r_j)`, contact radius :math:`a = \\sqrt{R\\delta}`):
+
+.. math::
+
+    F_n = k_n a \\delta - \\gamma_n m_\\mathrm{eff} a\\, v_n, \\qquad
+    \\mathbf F_t = -k_t a\\, \\boldsymbol\\xi - x_{\\gamma t}\\gamma_n m_\\mathrm{eff} a\\,
+    \\mathbf v_t, \\qquad |\\mathbf F_t| \\le \\mu |F_n|,
+
+i.e. LAMMPS ``pair_style granular`` with ``hertz``, ``damping viscoelastic`` and
+``tangential mindlin`` (history :math:`\\boldsymbol\\xi` = accumulated tangential
+displacement, rotated into the current tangent plane every step).  Walls use
+the same law with :math:`R = r_i`, :math:`m_\\mathrm{eff} = m_i` and a lever arm
+:math:`r_i` (LAMMPS ``fix wall/gran``).
+"""
+
+import math
+
+import numpy as np
+from numba import njit
+
+STATUS_OK = 0
+STATUS_NEIGHBOR_OVERFLOW = 1
+STATUS_WALL_OVERFLOW = 2
+STATUS_BLOWUP = 3
+STATUS_GRID_TOO_SMALL = 4
+STATUS_FIRE_STALLED = 5
+STATUS_CONVERGED = 10
+
+WALL_NONE = -1
+WALL_CIRCLE = 0
+WALL_POLYGON = 1
+
+# law array layout
+LAW_KN, LAW_KT, LAW_GN, LAW_XGT, LAW_MU, LAW_DT, LAW_OVERLAP_LIMIT = 0, 1, 2, 3, 4, 5, 6
+# fire parameter layout
+FP_DTMAX, FP_DTMIN, FP_NDELAY, FP_FINC, FP_FDEC, FP_ALPHA0, FP_FALPHA, FP_NNEGMAX = range(8)
+# fire state layout: dt, alpha, n_pos, n_neg, steps_total
+FS_DT, FS_ALPHA, FS_NPOS, FS_NNEG, FS_STEPS = range(5)
+
+
+# FMA contraction only: keeps NaN/inf semantics (blow-up detection relies on them)
+_FAST = {"contract"}
+
+
+@njit(cache=True, fastmath=_FAST)
+def contact(nx, ny, delta, reff, meff, vrx, vry, wsum, xix, xiy, dt, kn, kt, gn, xgt, mu, update):
+    """Hertz–Mindlin force on body i; returns (F_n, F_tx, F_ty, xi_x, xi_y).
+
+    ``(nx, ny)`` points from j (or the wall) to i, ``(vrx, vry)`` = v_i − v_j,
+    ``wsum`` = r_i ω_i + r_j ω_j.  With ``update`` the tangential history is
+    advanced by one step ``dt``.  A zero-gap contact (a = 0) has zero normal
+    and tangential stiffness; the history is then reset instead of being
+    divided by k_t·a (the NaN of LAMMPS's plain ``mindlin``).
+    """
+    a = math.sqrt(reff * delta)
+    vn = vrx * nx + vry * ny
+    eta = gn * meff * a
+    fn = kn * a * delta - eta * vn
+    # relative velocity of the contact points, tangential part
+    vtx = vrx - vn * nx + wsum * ny
+    vty = vry - vn * ny - wsum * nx
+    if update:
+        rsh = xix * nx + xiy * ny
+        if rsh != 0.0:
+            # rigid rotation of the contact frame: project, keep the magnitude
+            mag2 = xix * xix + xiy * xiy
+            xix -= rsh * nx
+            xiy -= rsh * ny
+            pm2 = xix * xix + xiy * xiy
+            s = math.sqrt(mag2 / pm2) if pm2 > 0.0 else 0.0
+            xix *= s
+            xiy *= s
+        xix += vtx * dt
+        xiy += vty * dt
+    ka = kt * a
+    etat = xgt * eta
+    ftx = -ka * xix - etat * vtx
+    fty = -ka * xiy - etat * vty
+    fcrit = mu * abs(fn)
+    ft2 = ftx * ftx + fty * fty
+    if ft2 > fcrit * fcrit:
+        s = fcrit / math.sqrt(ft2)
+        ftx *= s
+        fty *= s
+        if update:
+            # sliding: the spring is reset to the Coulomb limit
+            if ka > 0.0:
+                xix = -(ftx + etat * vtx) / ka
+                xiy = -(fty + etat * vty) / ka
+            else:
+                xix = 0.0
+                xiy = 0.0
+    return fn, ftx, fty, xix, xiy
+
+
+@njit(cache=True)
+def closest_on_segments(px, py, segs, seg_ids, lo, hi):
+    """Closest point to (px, py) over segments ``seg_ids[lo:hi]``: (d², qx, qy)."""
+    best = np.inf
+    bx = 0.0
+    by = 0.0
+    for c in range(lo, hi):
+        s = seg_ids[c]
+        ax = segs[s, 0]
+        ay = segs[s, 1]
+        ex = segs[s, 2] - ax
+        ey = segs[s, 3] - ay
+        ee = ex * ex + ey * ey
+        t = ((px - ax) * ex + (py - ay) * ey) / ee if ee > 0.0 else 0.0
+        t = min(max(t, 0.0), 1.0)
+        qx = ax + t * ex
+        qy = ay + t * ey
+        d2 = (px - qx) ** 2 + (py - qy) ** 2
+        if d2 < best:
+            best = d2
+            bx = qx
+            by = qy
+    return best, bx, by
+
+
+@njit(cache=True, fastmath=_FAST)
+def compute_forces(pos, vel, omg, rad, mass, frc, trq, f_ext, t_ext,
+                   nb_start, nb_j, nb_xi, wall_kind, wall_geom, wc_n, wc_idx, wc_start,
+                   wc_seg, segs, w_xi, law, dt, update):
+    """All contact and wall forces and torques; returns a status code.
+
+    ``frc`` (N, 2) and ``trq`` (N,) are overwritten (external loads included).
+    """
+    n = pos.shape[0]
+    kn = law[LAW_KN]
+    kt = law[LAW_KT]
+    gn = law[LAW_GN]
+    xgt = law[LAW_XGT]
+    mu = law[LAW_MU]
+    olim = law[LAW_OVERLAP_LIMIT]
+    status = STATUS_OK
+    for i in range(n):
+        frc[i, 0] = f_ext[i, 0]
+        frc[i, 1] = f_ext[i, 1]
+        trq[i] = t_ext[i]
+    for i in range(n):
+        xi0 = pos[i, 0]
+        yi0 = pos[i, 1]
+        ri = rad[i]
+        mi = mass[i]
+        fxi = 0.0
+        fyi = 0.0
+        ti = 0.0
+        for k in range(nb_start[i], nb_start[i + 1]):
+            j = nb_j[k]
+            dx = xi0 - pos[j, 0]
+            dy = yi0 - pos[j, 1]
+            rj = rad[j]
+            rs = ri + rj
+            r2 = dx * dx + dy * dy
+            if r2 >= rs * rs:
+                nb_xi[k, 0] = 0.0
+                nb_xi[k, 1] = 0.0
+                continue
+            r = math.sqrt(r2)
+            delta = rs - r
+            if r == 0.0 or delta > olim * min(ri, rj):
+                status = STATUS_BLOWUP
+                continue
+            inv = 1.0 / r
+            nx = dx * inv
+            ny = dy * inv
+            mj = mass[j]
+            fn, ftx, fty, xa, xb = contact(
+                nx, ny, delta, ri * rj / rs, mi * mj / (mi + mj),
+                vel[i, 0] - vel[j, 0], vel[i, 1] - vel[j, 1], ri * omg[i] + rj * omg[j],
+                nb_xi[k, 0], nb_xi[k, 1], dt, kn, kt, gn, xgt, mu, update)
+            if update:
+                nb_xi[k, 0] = xa
+                nb_xi[k, 1] = xb
+            fx = fn * nx + ftx
+            fy = fn * ny + fty
+            fxi += fx
+            fyi += fy
+            frc[j, 0] -= fx
+            frc[j, 1] -= fy
+            cz = nx * fty - ny * ftx
+            ti -= (ri - 0.5 * delta) * cz
+            trq[j] -= (rj - 0.5 * delta) * cz
+        frc[i, 0] += fxi
+        frc[i, 1] += fyi
+        trq[i] += ti
+    if wall_kind == WALL_NONE:
+        return status
+    for c in range(wc_n):
+        i = wc_idx[c]
+        ri = rad[i]
+        if wall_kind == WALL_CIRCLE:
+            dx = pos[i, 0] - wall_geom[0]
+            dy = pos[i, 1] - wall_geom[1]
+            rr = math.sqrt(dx * dx + dy * dy)
+            d = wall_geom[2] - rr
+            if d >= ri or rr == 0.0:
+                w_xi[i, 0] = 0.0
+                w_xi[i, 1] = 0.0
+                continue
+            nx = -dx / rr
+            ny = -dy / rr
+        else:
+            d2, qx, qy = closest_on_segments(pos[i, 0], pos[i, 1], segs, wc_seg,
+                                             wc_start[c], wc_start[c + 1])
+            if d2 >= ri * ri or d2 == 0.0:
+                w_xi[i, 0] = 0.0
+                w_xi[i, 1] = 0.0
+                continue
+            d = math.sqrt(d2)
+            nx = (pos[i, 0] - qx) / d
+            ny = (pos[i, 1] - qy) / d
+        delta = ri - d
+        if delta > olim * ri:
+            status = STATUS_BLOWUP
+            continue
+        fn, ftx, fty, xa, xb = contact(
+            nx, ny, delta, ri, mass[i], vel[i, 0], vel[i, 1], ri * omg[i],
+            w_xi[i, 0], w_xi[i, 1], dt, kn, kt, gn, xgt, mu, update)
+        if update:
+            w_xi[i, 0] = xa
+            w_xi[i, 1] = xb
+        frc[i, 0] += fn * nx + ftx
+        frc[i, 1] += fn * ny + fty
+        trq[i] -= ri * (nx * fty - ny * ftx)
+    return status
+
+
+@njit(cache=True)
+def contact_stats(particles, nlist, wall, law, z, pairs, pair_f, wall_ids, wall_f):
+    """Contact network and virial at the current state (history not advanced).
+
+    Fills ``z`` (N,) contacts per disk (walls included), ``pairs`` (M, 2)
+    slots with ``pair_f`` (M, 4) = (F_n, F_tx, F_ty, δ), ``wall_ids`` and
+    ``wall_f`` (W, 4) likewise.  Returns (n_pairs, n_wall, Σ r_ij·F_ij,
+    Σ_wall d_i F_n, Σ_wall F_n, Σ δ/(r_i + r_j), elastic normal energy).
+    """
+    pos, vel, omg, rad, mass, inertia, frc, trq, f_ext, t_ext, ids, w_xi, x_ref = particles
+    nb_start, nb_j, nb_xi = nlist[0], nlist[1], nlist[2]
+    kind_and_count, wall_geom, wc_idx, wc_start, wc_seg, segs, seg_cell_start, seg_cell = wall
+    n = pos.shape[0]
+    kn = law[LAW_KN]
+    kt = law[LAW_KT]
+    gn = law[LAW_GN]
+    xgt = law[LAW_XGT]
+    mu = law[LAW_MU]
+    dt = law[LAW_DT]
+    for i in range(n):
+        z[i] = 0
+    m = 0
+    vir = 0.0
+    ratio = 0.0
+    energy = 0.0
+    for i in range(n):
+        ri = rad[i]
+        for k in range(nb_start[i], nb_start[i + 1]):
+            j = nb_j[k]
+            dx = pos[i, 0] - pos[j, 0]
+            dy = pos[i, 1] - pos[j, 1]
+            rj = rad[j]
+            rs = ri + rj
+            r2 = dx * dx + dy * dy
+            if r2 >= rs * rs or r2 == 0.0:
+                continue
+            r = math.sqrt(r2)
+            delta = rs - r
+            nx = dx / r
+            ny = dy / r
+            reff = ri * rj / rs
+            fn, ftx, fty, xa, xb = contact(
+                nx, ny, delta, reff, mass[i] * mass[j] / (mass[i] + mass[j]),
+                vel[i, 0] - vel[j, 0], vel[i, 1] - vel[j, 1], ri * omg[i] + rj * omg[j],
+                nb_xi[k, 0], nb_xi[k, 1], dt, kn, kt, gn, xgt, mu, False)
+            vir += dx * (fn * nx + ftx) + dy * (fn * ny + fty)
+            ratio += delta / rs
+            energy += 0.4 * kn * math.sqrt(reff) * delta ** 2.5
+            z[i] += 1
+            z[j] += 1
+            if m < pairs.shape[0]:
+                pairs[m, 0] = i
+                pairs[m, 1] = j
+                pair_f[m, 0] = fn
+                pair_f[m, 1] = ftx
+                pair_f[m, 2] = fty
+                pair_f[m, 3] = delta
+            m += 1
+    nw = 0
+    virw = 0.0
+    fsum = 0.0
+    if kind_and_count[0] != WALL_NONE:
+        for c in range(kind_and_count[1]):
+            i = wc_idx[c]
+            ri = rad[i]
+            if kind_and_count[0] == WALL_CIRCLE:
+                dx = pos[i, 0] - wall_geom[0]
+                dy = pos[i, 1] - wall_geom[1]
+                rr = math.sqrt(dx * dx + dy * dy)
+                d = wall_geom[2] - rr
+                if d >= ri or rr == 0.0:
+                    continue
+                nx = -dx / rr
+                ny = -dy / rr
+            else:
+                d2, qx, qy = closest_on_segments(pos[i, 0], pos[i, 1], segs, wc_seg,
+                                                 wc_start[c], wc_start[c + 1])
+                if d2 >= ri * ri or d2 == 0.0:
+                    continue
+                d = math.sqrt(d2)
+                nx = (pos[i, 0] - qx) / d
+                ny = (pos[i, 1] - qy) / d
+            delta = ri - d
+            fn, ftx, fty, xa, xb = contact(
+                nx, ny, delta, ri, mass[i], vel[i, 0], vel[i, 1], ri * omg[i],
+                w_xi[i, 0], w_xi[i, 1], dt, kn, kt, gn, xgt, mu, False)
+            # branch vector centre -> wall point is -d n
+            virw += d * fn
+            fsum += fn
+            energy += 0.4 * kn * math.sqrt(ri) * delta ** 2.5
+            z[i] += 1
+            if nw < wall_ids.shape[0]:
+                wall_ids[nw] = i
+                wall_f[nw, 0] = fn
+                wall_f[nw, 1] = ftx
+                wall_f[nw, 2] = fty
+                wall_f[nw, 3] = delta
+            nw += 1
+    return m, nw, vir, virw, fsum, ratio, energy

@@ -1,0 +1,89 @@
+"""Saving and loading protocol results (``.npz`` with a JSON header, atomic)."""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+
+import numpy as np
+
+from screenfem.dem.checkpoint import load_checkpoint, save_checkpoint
+from screenfem.dem.containers import CircularContainer, PolygonContainer
+from screenfem.dem.packing import Packing
+from screenfem.dem.params import ContactLaw, FireParams, Numerics
+from screenfem.dem.protocol import (
+    CompressionMethod,
+    ProtocolParams,
+    _min_contacts,
+    params_to_dict,
+    system_from,
+)
+from screenfem.dem.results import CompressionResult, InflationResult, find_rattlers
+from screenfem.dem.system import FireResult
+
+__all__ = ["load_compression", "params_from_dict", "save_compression", "save_inflation"]
+
+
+def params_from_dict(d: dict) -> ProtocolParams:
+    """Inverse of :func:`~screenfem.dem.protocol.params_to_dict`."""
+    d = dict(d)
+    d["method"] = CompressionMethod(d["method"])
+    d["law"] = ContactLaw(**d["law"])
+    d["fire"] = FireParams(**d["fire"])
+    d["numerics"] = Numerics(**d["numerics"])
+    return ProtocolParams(**d)
+
+
+def _container_meta(c) -> tuple[dict, dict[str, np.ndarray]]:
+    if isinstance(c, CircularContainer):
+        return {"kind": "circle", "radius": c.radius, "center": list(c.center)}, {}
+    return {"kind": "polygon"}, {"container_vertices": c.vertices}
+
+
+def save_compression(path: str | os.PathLike, res: CompressionResult) -> None:
+    """Write a :class:`CompressionResult` (with its full state) atomically."""
+    meta, arrays = _container_meta(res.packing.container)
+    state = {f"state_{k}": v for k, v in res.packing.state.items()}
+    header = {"container": meta, "params": params_to_dict(res.params), "seed": res.packing.seed,
+              "pressure": res.pressure, "pressure_wall": res.pressure_wall,
+              "iterations": res.iterations, "fire_steps": res.fire_steps,
+              "wall_time": res.wall_time, "relaxation": dataclasses.asdict(res.relaxation)}
+    save_checkpoint(path, {"positions": res.packing.positions, "radii": res.packing.radii,
+                           **arrays, **state}, header)
+
+
+def load_compression(path: str | os.PathLike) -> CompressionResult:
+    """Read a file written by :func:`save_compression`."""
+    arrays, meta = load_checkpoint(path)
+    c = meta["container"]
+    container = (CircularContainer(c["radius"], tuple(c["center"])) if c["kind"] == "circle"
+                 else PolygonContainer(arrays["container_vertices"]))
+    state = {k[len("state_"):]: v for k, v in arrays.items() if k.startswith("state_")}
+    params = params_from_dict(meta["params"])
+    packing = Packing(arrays["positions"], arrays["radii"], container, meta["seed"], state)
+    system = system_from(packing, params)
+    net = system.contacts()
+    return CompressionResult(
+        packing=packing, pressure=meta["pressure"], pressure_wall=meta["pressure_wall"],
+        method=params.method, iterations=meta["iterations"], fire_steps=meta["fire_steps"],
+        wall_time=meta["wall_time"], relaxation=FireResult(**meta["relaxation"]),
+        contacts=net, rattlers=find_rattlers(net, system.n, _min_contacts(params.law)),
+        params=params)
+
+
+def save_inflation(path: str | os.PathLike, res: InflationResult) -> None:
+    """Write the arrays and scalars of an :class:`InflationResult` atomically."""
+    arrays = {"positions_before": res.positions_before, "positions_after": res.positions_after,
+              "radii": res.radii, "center": res.center, "rattlers": res.rattlers,
+              "outline": res.outline}
+    if res.positions_deflated is not None:
+        arrays["positions_deflated"] = res.positions_deflated
+    for name in ("contacts_before", "contacts_after"):
+        net = getattr(res, name)
+        if net is not None:
+            arrays[f"{name}_pairs"] = net.pairs
+            arrays[f"{name}_pair_forces"] = net.pair_forces
+    meta = {"inflated": res.inflated, "r_in": res.r_in, "r_out": res.r_out, "d0": res.d0,
+            "pressure": res.pressure, "pressure_after": res.pressure_after,
+            "fire_steps": res.fire_steps, "params": params_to_dict(res.params)}
+    save_checkpoint(path, arrays, meta)

@@ -1,0 +1,159 @@
+"""Parameters of the disk DEM: contact law, FIRE minimiser, numerics.
+
+All quantities are in the paper's (SI-like) units: lengths in the units in
+which the disk radii are 0.35 and 0.49, forces in N, the 2D Hertz stiffness
+``kn`` in N/m² (force = kn · a · δ with two lengths a, δ), the areal density
+in kg/m².
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+__all__ = ["ContactLaw", "FireParams", "Numerics"]
+
+
+def _check(name: str, value: float, ok: bool, valid: str) -> None:
+    if not (ok and math.isfinite(value)):
+        raise ValueError(f"{name}={value!r} is invalid; valid range: {valid}")
+
+
+@dataclass(frozen=True)
+class ContactLaw:
+    r"""Cundall–Strack contact law: Hertz normal, Mindlin tangential, Coulomb cap.
+
+    For overlap :math:`\delta = r_i + r_j - |x_i - x_j| > 0`, effective radius
+    :math:`R = r_i r_j/(r_i + r_j)` (:math:`R = r_i` against the wall), contact
+    radius :math:`a = \sqrt{R\delta}` and effective mass
+    :math:`m = m_i m_j/(m_i + m_j)` (:math:`m_i` against the wall):
+
+    .. math::
+
+        F_n = k_n\, a\, \delta - \gamma_n\, m\, a\, v_n, \qquad
+        \mathbf F_t = -k_t\, a\, \boldsymbol\xi - x_{\gamma t}\gamma_n\, m\, a\, \mathbf v_t,
+        \qquad |\mathbf F_t| \le \mu\, |F_n|,
+
+    so the elastic normal force is :math:`F_n = k_n \delta\sqrt{R\delta}`, both
+    damping coefficients scale with the contact radius like the Hertz
+    stiffness (viscoelastic damping), and the tangential spring stiffness
+    :math:`k_t a` is Mindlin's.  :math:`\boldsymbol\xi` is the accumulated
+    tangential displacement (the contact history); when :math:`|\mathbf F_t|`
+    would exceed the Coulomb limit the spring is reset to it (sliding).  At
+    zero gap :math:`a = 0`: no stiffness, no division.  This is LAMMPS
+    ``pair_style granular hertz kn gamma_n damping viscoelastic tangential
+    mindlin kt x_gamma_t mu``.  Cundall & Strack, Géotechnique 29, 47 (1979),
+    doi:10.1680/geot.1979.29.1.47.
+
+    Parameters
+    ----------
+    kn
+        Hertz stiffness k_n in N/m² (paper: 2e6).
+    kt
+        Mindlin tangential stiffness k_t in N/m² (default 2/7 k_n, the LAMMPS
+        ``hertz/history`` convention; the paper does not state it).
+    gamma_n
+        Viscoelastic normal damping γ_n in 1/(m·s) (not given by the paper;
+        1e4 gives a damping ratio of about 0.1 at P̃ = 2e-7).
+    x_gamma_t
+        Ratio of tangential to normal damping.
+    mu
+        Coulomb friction coefficient (paper 0.5; 0 is frictionless).
+    density
+        Areal mass density in kg/m²: m = density·π r², I = m r²/2.
+    """
+
+    kn: float = 2.0e6
+    kt: float = 2.0e6 * 2.0 / 7.0
+    gamma_n: float = 1.0e4
+    x_gamma_t: float = 0.5
+    mu: float = 0.5
+    density: float = 1.0
+
+    def __post_init__(self) -> None:
+        _check("kn", self.kn, self.kn > 0, "kn > 0 (N/m²)")
+        _check("kt", self.kt, self.kt >= 0, "kt >= 0 (N/m²)")
+        _check("gamma_n", self.gamma_n, self.gamma_n >= 0, "gamma_n >= 0 (1/(m·s))")
+        _check("x_gamma_t", self.x_gamma_t, self.x_gamma_t >= 0, "x_gamma_t >= 0")
+        _check("mu", self.mu, self.mu >= 0, "friction coefficient mu >= 0")
+        _check("density", self.density, self.density > 0, "density > 0 (kg/m²)")
+
+    def stable_timestep(self, r_min: float, delta_max: float, safety: float = 0.1) -> float:
+        r"""Time step for overlaps up to ``delta_max`` between the smallest disks.
+
+        :math:`\Delta t = s\sqrt{m/k}` with the tangent stiffness
+        :math:`k = \tfrac32 k_n\sqrt{R\,\delta_\max}` of two disks of radius
+        ``r_min`` (:math:`R = r_{\min}/2`, :math:`m = \rho\pi r_{\min}^2/2`).
+        """
+        m = self.density * math.pi * r_min**2 / 2.0
+        k = 1.5 * self.kn * math.sqrt(0.5 * r_min * delta_max)
+        return safety * math.sqrt(m / k)
+
+
+@dataclass(frozen=True)
+class FireParams:
+    """FIRE 2.0 parameters (Guénolé et al. 2020, doi:10.1016/j.commatsci.2020.109584).
+
+    ``ftol`` (N) and ``ttol`` (N·m) bound every disk's force and torque at
+    equilibrium (paper: 1e-7 both).  ``dt_max``/``dt_min`` are multiples of
+    the MD time step.  ``max_steps`` bounds one relaxation; reaching it is
+    reported as non-convergence.
+    """
+
+    ftol: float = 1e-7
+    ttol: float = 1e-7
+    dt_max: float = 10.0
+    dt_min: float = 0.02
+    n_delay: int = 20
+    f_inc: float = 1.1
+    f_dec: float = 0.5
+    alpha0: float = 0.25
+    f_alpha: float = 0.99
+    n_neg_max: int = 2000
+    max_steps: int = 2_000_000
+    contact_damping: bool = False
+
+    def __post_init__(self) -> None:
+        _check("ftol", self.ftol, self.ftol > 0, "ftol > 0 (N)")
+        _check("ttol", self.ttol, self.ttol > 0, "ttol > 0 (N·m)")
+        _check("dt_max", self.dt_max, self.dt_max >= 1, "dt_max >= 1 (multiple of dt)")
+        _check("dt_min", self.dt_min, 0 < self.dt_min <= 1, "0 < dt_min <= 1")
+        _check("alpha0", self.alpha0, 0 < self.alpha0 < 1, "0 < alpha0 < 1")
+        _check("f_alpha", self.f_alpha, 0 < self.f_alpha <= 1, "0 < f_alpha <= 1")
+        _check("f_inc", self.f_inc, self.f_inc >= 1, "f_inc >= 1")
+        _check("f_dec", self.f_dec, 0 < self.f_dec < 1, "0 < f_dec < 1")
+        _check("max_steps", self.max_steps, self.max_steps > 0, "max_steps > 0")
+
+
+@dataclass(frozen=True)
+class Numerics:
+    """Numerical settings of the integrator and the neighbour search.
+
+    Parameters
+    ----------
+    dt
+        MD time step in s; ``None`` lets the protocol choose
+        :meth:`ContactLaw.stable_timestep` for its largest expected overlap.
+    skin
+        Verlet skin in length units: a pair enters the list when its gap is
+        below ``skin``; the list is rebuilt when a disk moved ``skin/2``.
+    neighbors_per_disk
+        Capacity of the half neighbour list per disk; overflow is an error.
+    overlap_limit
+        An overlap above this fraction of the smaller radius, or a step
+        longer than it, is reported as a blow-up (dt too large).
+    """
+
+    dt: float | None = None
+    skin: float = 0.1
+    neighbors_per_disk: int = 8
+    overlap_limit: float = 0.25
+
+    def __post_init__(self) -> None:
+        if self.dt is not None:
+            _check("dt", self.dt, self.dt > 0, "dt > 0 (s)")
+        _check("skin", self.skin, self.skin > 0, "skin > 0 (length units)")
+        _check("neighbors_per_disk", self.neighbors_per_disk, self.neighbors_per_disk >= 1,
+               "neighbors_per_disk >= 1")
+        _check("overlap_limit", self.overlap_limit, 0 < self.overlap_limit < 1,
+               "0 < overlap_limit < 1")

@@ -1,0 +1,148 @@
+"""Contact law of screenfem.dem against closed forms: Hertz, walls, Coulomb, history."""
+
+import math
+
+import numpy as np
+import pytest
+
+pytest.importorskip("numba")
+
+from screenfem.dem import (  # noqa: E402
+    CircularContainer,
+    ContactLaw,
+    DiskSystem,
+    Numerics,
+    PolygonContainer,
+)
+
+LAW = ContactLaw()
+NUM = Numerics(dt=1e-4)
+
+
+def hertz(delta, reff, kn=LAW.kn):
+    """F_n = k_n δ sqrt(R δ)."""
+    return kn * delta * math.sqrt(reff * delta)
+
+
+@pytest.mark.parametrize("delta", [1e-6, 1e-4, 1e-2])
+def test_two_disk_hertz_force(delta):
+    r1, r2 = 0.35, 0.49
+    s = DiskSystem([[0.1, -0.2], [0.1 + r1 + r2 - delta, -0.2]], [r1, r2], None, LAW, NUM)
+    s.refresh()
+    f = s.forces
+    expected = hertz(delta, r1 * r2 / (r1 + r2))
+    np.testing.assert_allclose(f[1], [expected, 0.0], rtol=1e-9, atol=0)
+    # Newton's third law, exactly
+    np.testing.assert_array_equal(f[0], -f[1])
+
+
+def test_normal_damping_scales_with_contact_radius():
+    r1, r2, delta, vn = 0.35, 0.49, 1e-3, 0.2
+    s = DiskSystem([[0, 0], [r1 + r2 - delta, 0]], [r1, r2], None, LAW, NUM)
+    s.set_velocities([[vn, 0], [0, 0]])  # approaching: v_n = (v_1 - v_0)·n < 0
+    s.refresh()
+    reff = r1 * r2 / (r1 + r2)
+    m1, m2 = LAW.density * math.pi * r1**2, LAW.density * math.pi * r2**2
+    a = math.sqrt(reff * delta)
+    expected = hertz(delta, reff) + LAW.gamma_n * (m1 * m2 / (m1 + m2)) * a * vn
+    assert s.forces[1, 0] == pytest.approx(expected, rel=1e-12)
+
+
+@pytest.mark.parametrize("delta", [1e-5, 3e-3])
+def test_circular_wall_force(delta):
+    big_r, r = 5.0, 0.49
+    s = DiskSystem([[big_r - r + delta, 0.0]], [r], CircularContainer(big_r), LAW, NUM)
+    s.refresh()
+    # flat-wall Hertz: R_eff = r, pushing inwards
+    np.testing.assert_allclose(s.forces[0], [-hertz(delta, r), 0.0], rtol=1e-9, atol=1e-12)
+    net = s.contacts()
+    assert net.pressure_wall == pytest.approx(hertz(delta, r) / (2 * math.pi * big_r), rel=1e-9)
+
+
+def test_polygon_wall_force_matches_flat_hertz():
+    square = PolygonContainer([[-3, -3], [3, -3], [3, 3], [-3, 3]])
+    r, delta = 0.35, 2e-3
+    s = DiskSystem([[0.5, -3 + r - delta]], [r], square, LAW, NUM)
+    s.refresh()
+    np.testing.assert_allclose(s.forces[0], [0.0, hertz(delta, r)], rtol=1e-9, atol=1e-12)
+
+
+def test_zero_gap_contact_is_finite():
+    from screenfem.dem import _kernels as k
+
+    for delta in (0.0, 5e-324, 1e-300):
+        # sliding test: non-zero history and tangential velocity at (almost) zero area
+        out = k.contact(1.0, 0.0, delta, 0.2, 0.1, 0.0, 1.0, 0.3, 0.01, -0.02, 1e-4,
+                        LAW.kn, LAW.kt, LAW.gamma_n, LAW.x_gamma_t, LAW.mu, True)
+        assert np.all(np.isfinite(out)), out
+        assert abs(out[1]) <= LAW.mu * abs(out[0]) + 1e-300
+
+
+def _disk_on_floor(push_ratio):
+    """A disk pressed on a flat wall by N and pushed sideways by push_ratio·μN.
+
+    A torque r·T cancels the friction moment, so the disk can only stick or
+    slide, not roll.  Returns (system, N, T, dt).
+    """
+    square = PolygonContainer([[-10, -10], [10, -10], [10, 10], [-10, 10]])
+    r, normal = 0.49, 10.0
+    delta = (normal / (LAW.kn * math.sqrt(r))) ** (2 / 3)
+    dt = LAW.stable_timestep(r, 10 * delta)
+    s = DiskSystem([[0.0, -10 + r - delta]], [r], square, LAW, Numerics(dt=dt))
+    push = push_ratio * LAW.mu * normal
+    s.set_external(force=[[push, -normal]], torque=[r * push])
+    return s, normal, push, dt
+
+
+def test_coulomb_stick_below_threshold():
+    s, normal, push, dt = _disk_on_floor(0.9)
+    x0 = s.positions[0, 0]
+    s.run(10000)
+    a = math.sqrt(0.49 * (normal / (LAW.kn * math.sqrt(0.49))) ** (2 / 3))
+    spring = push / (LAW.kt * a)  # Mindlin elastic tangential displacement
+    assert abs(s.positions[0, 0] - x0) < 2 * spring
+    assert abs(s.velocities[0, 0]) < 1e-3
+
+
+def test_coulomb_slide_above_threshold():
+    s, normal, push, dt = _disk_on_floor(1.1)
+    steps = 4000
+    x = []
+    for _ in range(3):
+        s.run(steps)
+        x.append(s.positions[0, 0])
+    m = LAW.density * math.pi * 0.49**2
+    # sliding at |F_t| = μN: uniform acceleration (T − μN)/m, from a second difference
+    accel = (x[2] - 2 * x[1] + x[0]) / (steps * dt) ** 2
+    assert accel == pytest.approx((push - LAW.mu * normal) / m, rel=1e-3)
+
+
+def _sheared_pair_system(skin):
+    rng = np.random.default_rng(7)  # fixed seed: velocities of a small cluster
+    pos = np.array([[0.0, 0.0], [0.84, 0.0], [0.35, 0.76], [-0.52, 0.69], [1.0, 0.82]])
+    rad = np.array([0.35, 0.49, 0.35, 0.49, 0.35])
+    s = DiskSystem(pos, rad, None, LAW, Numerics(dt=2e-5, skin=skin))
+    # constant loads towards the centroid keep the contacts closed while they slide
+    c = pos - pos.mean(axis=0)
+    s.set_external(force=-20.0 * c / np.linalg.norm(c, axis=1)[:, None])
+    s.set_velocities(rng.normal(0, 0.05, (5, 2)), rng.normal(0, 0.5, 5))
+    return s
+
+
+def test_history_survives_rebuilds():
+    # the same trajectory with a tiny skin (rebuild and re-sort every few steps)
+    # and a huge one (never rebuilt): only possible if histories are carried over
+    a = _sheared_pair_system(skin=1e-4)
+    b = _sheared_pair_system(skin=1.0)
+    a.run(2400)
+    b.run(2400)
+    assert a.counters[2] > 1000
+    assert b.counters[2] == 1
+    hb = b.pair_histories()
+    assert hb
+    assert max(np.abs(v).max() for v in hb.values()) > 1e-6
+    np.testing.assert_allclose(a.positions, b.positions, rtol=0, atol=1e-12)
+    ha = a.pair_histories()
+    assert ha.keys() == hb.keys()
+    for key in hb:
+        np.testing.assert_allclose(ha[key], hb[key], rtol=1e-8, atol=1e-14)

@@ -1,0 +1,171 @@
+"""The compression/inflation protocol: equilibrium, pressures, reproducibility, resume."""
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+pytest.importorskip("numba")
+
+from screenfem.dem import (  # noqa: E402
+    CompressionMethod,
+    ConvergenceError,
+    FireParams,
+    InflationResult,
+    PolygonContainer,
+    Progress,
+    ProtocolParams,
+    compress,
+    inflate_center,
+    random_packing,
+)
+from screenfem.dem.protocol import system_from  # noqa: E402
+
+PARAMS = ProtocolParams(pressure=2e-6)
+SEED = 5  # fixed seed: a 120-disk packing that jams in well under a second
+
+
+@pytest.fixture(scope="module")
+def compressed():
+    return compress(random_packing(120, seed=SEED), PARAMS)
+
+
+def test_compress_reaches_target_pressure(compressed):
+    assert compressed.method is CompressionMethod.HERTZ_SCALING
+    assert abs(compressed.pressure / PARAMS.pressure - 1) <= PARAMS.pressure_tol
+    assert 0.7 < compressed.packing.packing_fraction < 0.86
+
+
+def test_fire_reaches_tolerance(compressed):
+    res = compressed.relaxation
+    assert res.converged
+    assert res.max_force < 1e-7
+    assert res.max_torque < 1e-7
+    # independent check: rebuild the system from the result and evaluate forces
+    s = system_from(compressed.packing, compressed.params)
+    s.set_velocities(np.zeros((s.n, 2)), np.zeros(s.n))
+    s.refresh()
+    assert np.abs(s.forces).max() < 1e-7
+    assert np.abs(s.torques).max() < 1e-7
+    # ... while the same packing carries forces ~1e6 times larger
+    assert np.abs(compressed.contacts.pair_forces[:, 0]).max() > 1e-2
+
+
+def test_virial_pressure_equals_wall_pressure(compressed):
+    net = compressed.contacts
+    assert net.pressure_virial == pytest.approx(net.pressure_wall, rel=0.01)
+    assert compressed.pressure_wall == pytest.approx(compressed.pressure, rel=0.01)
+
+
+def test_fire_reports_non_convergence():
+    p = random_packing(120, seed=SEED)
+    with pytest.raises(ConvergenceError, match="max_steps"):
+        compress(p, ProtocolParams(pressure=2e-6, fire=FireParams(max_steps=50)))
+
+
+def test_inflation_result(compressed):
+    res = inflate_center(compressed)
+    assert isinstance(res, InflationResult)
+    n = compressed.packing.n
+    assert res.positions_before.shape == res.positions_after.shape == (n, 2)
+    assert res.radii.shape == res.rattlers.shape == (n,)
+    k = res.inflated
+    assert res.radii[k] == res.radii.max()
+    assert not res.rattlers[k]
+    assert res.d0 == pytest.approx(0.1 * res.r_in)
+    assert res.r_out == pytest.approx(compressed.packing.container.radius)
+    # the chosen disk is the non-rattling large disk nearest the centre
+    large = (res.radii == res.radii.max()) & ~res.rattlers
+    dist = np.linalg.norm(res.positions_before - res.center, axis=1)
+    assert dist[k] == dist[large].min()
+    assert np.abs(res.displacement).max() > 1e-3
+    assert res.positions_deflated is not None
+    assert res.residual_displacement.shape == (n, 2)
+
+
+def test_small_inflation_raises_pressure(compressed):
+    # 1 % stays near-elastic in this small packing (10 % triggers rearrangements that
+    # can even lower P); the inflated disk pushes its neighbours outwards
+    res = inflate_center(compressed, d0=0.01 * compressed.packing.radii.max(), deflate=False)
+    assert res.pressure_after > res.pressure
+    k = res.inflated
+    neighbours = np.unique(res.contacts_before.pairs[(res.contacts_before.pairs == k).any(1)])
+    neighbours = neighbours[neighbours != k]
+    radial = res.positions_before[neighbours] - res.positions_before[k]
+    outward = np.sum(res.displacement[neighbours] * radial, axis=1)
+    assert np.mean(outward > 0) > 0.5
+
+
+def test_bit_for_bit_reproducible():
+    a = compress(random_packing(80, seed=SEED), PARAMS)
+    b = compress(random_packing(80, seed=SEED), PARAMS)
+    np.testing.assert_array_equal(a.packing.positions, b.packing.positions)
+    c = compress(random_packing(80, seed=SEED + 1), PARAMS)
+    assert not np.array_equal(a.packing.positions[:5], c.packing.positions[:5])
+
+
+class _Interrupt(Progress):
+    """Progress that raises after ``after`` updates, simulating a killed run."""
+
+    def __init__(self, after):
+        super().__init__(force=True, interval=0.0)
+        self.after = after
+        self.stream = open("/dev/null", "w")  # noqa: SIM115
+
+    def update(self, *args, **kwargs):
+        self.after -= 1
+        if self.after < 0:
+            raise KeyboardInterrupt
+        super().update(*args, **kwargs)
+
+
+def test_resume_is_bit_for_bit(tmp_path):
+    ckpt = tmp_path / "run.ckpt.npz"
+    ref = compress(random_packing(80, seed=SEED), PARAMS)
+    with pytest.raises(KeyboardInterrupt):
+        compress(random_packing(80, seed=SEED), PARAMS, checkpoint=ckpt, checkpoint_every=0.0,
+                 progress=_Interrupt(60))
+    assert ckpt.exists()
+    res = compress(random_packing(80, seed=SEED), PARAMS, checkpoint=ckpt, resume=True)
+    np.testing.assert_array_equal(res.packing.positions, ref.packing.positions)
+    assert res.fire_steps == ref.fire_steps
+
+
+def test_resume_rejects_other_parameters(tmp_path):
+    ckpt = tmp_path / "run.ckpt.npz"
+    compress(random_packing(40, seed=SEED), PARAMS, checkpoint=ckpt)
+    with pytest.raises(ValueError, match="other parameters"):
+        compress(random_packing(40, seed=SEED), ProtocolParams(pressure=3e-6),
+                 checkpoint=ckpt, resume=True)
+
+
+def test_polygon_container_protocol():
+    t = np.linspace(0, 2 * np.pi, 200, endpoint=False)
+    # a perturbed circle, as screenfem meshes them
+    outline = np.c_[(1 + 0.1 * np.cos(3 * t)) * np.cos(t), (1 + 0.1 * np.cos(3 * t)) * np.sin(t)]
+    p = random_packing(100, seed=SEED, outline=outline)
+    assert isinstance(p.container, PolygonContainer)
+    res = compress(p, PARAMS)
+    assert abs(res.pressure / PARAMS.pressure - 1) <= PARAMS.pressure_tol
+    # off a circle the wall traction n·σ·n of an anisotropic stress does not
+    # average to tr σ/2, so virial and wall pressure agree only to the anisotropy
+    assert res.contacts.pressure_virial == pytest.approx(res.contacts.pressure_wall, rel=0.05)
+    inf = inflate_center(res, deflate=False)
+    assert inf.outline.shape == (200, 2)
+
+
+def test_paper_protocol_records_method():
+    # start from a packing just below the target: the paper's 1.00004 steps then take few cycles
+    fast = compress(random_packing(60, seed=SEED), ProtocolParams(pressure=1e-5))
+    paper = ProtocolParams(pressure=1.02e-5, method=CompressionMethod.PAPER, max_cycles=400)
+    res = compress(fast.packing, paper)
+    assert res.method is CompressionMethod.PAPER
+    assert res.pressure >= 1.02e-5 * (1 - paper.pressure_tol)
+    assert res.iterations >= 1
+
+
+def test_import_does_not_load_numba():
+    code = ("import sys, screenfem, screenfem.dem; "
+            "assert 'numba' not in sys.modules, 'numba imported'")
+    subprocess.run([sys.executable, "-c", code], check=True)

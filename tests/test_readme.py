@@ -1,0 +1,15 @@
+"""The README's Python example runs as written."""
+
+import re
+from pathlib import Path
+
+README = Path(__file__).resolve().parent.parent / "README.md"
+
+
+def test_readme_api_example_runs(tmp_path, monkeypatch):
+    text = README.read_text()
+    section = text[text.index("## Python API"):]
+    code = re.search(r"```python\n(.*?)```", section, re.S).group(1)
+    monkeypatch.chdir(tmp_path)  # the example writes field.vtu
+    exec(compile(code, "README.md", "exec"), {})
+    assert (tmp_path / "field.vtu").exists()
