@@ -60,6 +60,7 @@ __all__ = [
     "fit_kappa",
     "fit_kappa_shells",
     "fit_lam_mu",
+    "fit_odd",
     "inflation_from_dumps",
     "InflationData",
     "kappa_from_mu",

@@ -200,7 +200,8 @@ class PerturbedAnnulus(_Outlined):
         if rmin <= r_in + math.hypot(*self.offset):
             raise ValueError(
                 f"modes make the outer radius r(theta) as small as {rmin:.6g}, not above "
-                f"r_in + |offset| = {r_in + math.hypot(*self.offset):.6g}: the inner circle would touch or cross it"
+                f"r_in + |offset| = {r_in + math.hypot(*self.offset):.6g}: "
+                "the inner circle would touch or cross it"
             )
         _check_inner_inside(self.outline(1024), r_in, self.offset)
 

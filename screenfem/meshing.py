@@ -225,7 +225,8 @@ def _generate(geometry, spec: MeshSpec, path: Path) -> None:
 def _cache_path(geometry, spec: MeshSpec) -> Path:
     import gmsh  # the version is part of the key: a new gmsh may mesh differently
 
-    desc = f"{geometry.key()}|h={spec.h!r}|g={spec.grading!r}|l={spec.layer!r}|v{_RECIPE_VERSION}|{gmsh.__version__}"
+    desc = (f"{geometry.key()}|h={spec.h!r}|g={spec.grading!r}|l={spec.layer!r}"
+            f"|v{_RECIPE_VERSION}|{gmsh.__version__}")
     digest = hashlib.sha1(desc.encode()).hexdigest()[:16]
     return mesh_cache_dir() / f"{type(geometry).__name__.lower()}-{digest}.msh"
 

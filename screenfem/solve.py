@@ -274,7 +274,8 @@ def _solve_fixed(geometry, spec, degree, *, lam, mu, mu_odd, d0, body_force, inn
     }
     sol = Solution(
         geometry=geometry, mesh=mesh, basis=basis, dofs=u, degree=degree, lam=lam, mu=mu,
-        mu_odd=mu_odd, mu_field=mu_field, d0=d0, h=spec.h, timings=timings, nearest_eigenvalue=mu_n, amplification=amp,
+        mu_odd=mu_odd, mu_field=mu_field, d0=d0, h=spec.h, timings=timings,
+        nearest_eigenvalue=mu_n, amplification=amp,
         backend=lu.backend, nnz=int(Kii.nnz), factor_bytes=lu.memory_bytes,
     )
     if estimate_error:

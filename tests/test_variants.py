@@ -56,7 +56,8 @@ def test_response_takes_the_1d_route_without_gmsh():
         "g = sf.Annulus(0.0083, 1.0); mu = sf.mu_from_kappa_tilde(6.2, r_out=1.0, lam=3.0);"
         "res = sf.response(g, lam=3.0, mu=mu, tol=1e-12);"
         "r = np.linspace(0.0083, 1, 50);"
-        "err = np.max(np.abs(res.profile(r) - sf.radial_displacement(r, r_in=0.0083, r_out=1.0, lam=3.0, mu=mu)));"
+        "ref = sf.radial_displacement(r, r_in=0.0083, r_out=1.0, lam=3.0, mu=mu);"
+        "err = np.max(np.abs(res.profile(r) - ref));"
         "print(res.method.value, err, 'gmsh' in sys.modules);"
         "sys.exit(0 if res.method.value == 'radial-1d' and err < 1e-12 and 'gmsh' not in sys.modules else 1)"
     )
