@@ -61,6 +61,10 @@ def work_precision(scene: ConvergenceScene, degrees=(1, 2, 3, 4), hs=(0.2, 0.1, 
     mu = mu_from_kappa_tilde(scene.kappa_tilde, r_out=scene.r_out, lam=scene.lam,
                              screened=scene.screened)
     exact = RadialField(scene.r_in, scene.r_out, scene.lam, mu)
+    # One untimed tiny solve per degree: imports and first-call set-up are not
+    # part of the cost of a run.
+    for k in degrees:
+        solve(Annulus(0.5, 1.0), lam=scene.lam, mu=0.0, degree=k, h=0.5)
     rows = []
     for k in degrees:
         for h in hs:

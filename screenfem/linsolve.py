@@ -52,9 +52,14 @@ class Factorization:
 
 
 def _pardiso(K):
+    import os
+
     import pypardiso
 
     solver = pypardiso.PyPardisoSolver()  # MKL defaults: METIS ordering, pivot perturbation
+    # Each new PyPardisoSolver globs the whole environment for mkl_rt (~0.2 s
+    # measured, more than a small solve): remember the library it found.
+    os.environ.setdefault("PYPARDISO_MKL_RT", solver.libmkl._name)
     K = sp.csr_matrix(K)
     K.sort_indices()
     solver.factorize(K)

@@ -15,9 +15,11 @@ error, keeps a fixed number of elements around the inner ring and makes the
 element count grow only like log(r_out/r_in).
 """
 
+import contextlib
 import dataclasses
 import functools
 import hashlib
+import io
 import math
 import os
 import tempfile
@@ -248,7 +250,8 @@ def _read(path: Path):
     import meshio
     import skfem
 
-    m = meshio.read(path)
+    with contextlib.redirect_stdout(io.StringIO()):  # meshio prints a stray newline for .msh 4.1
+        m = meshio.read(path)
     tri6 = np.concatenate([c.data for c in m.cells if c.type == "triangle6"])
     corner_ids, t = np.unique(tri6[:, :3], return_inverse=True)
     t = t.reshape(-1, 3)

@@ -45,10 +45,7 @@ def test_manufactured_rates_on_every_geometry(name, degree, request):
         sol = sf.solve(geom, lam=3.0, mu=2.0, degree=degree, h=h, body_force=ms.force,
                        inner=ms.value, outer=ms.value)
         errs.append(sf.errors(sol, ms).l2)
-    # P3/P4 run on quartic geometry with nodes on the exact curve (the outline
-    # domain's spline is only known to gmsh: there the quadratic curve caps P4 at ~4)
-    expected = degree + 1 if name != "outline" else min(degree + 1, 4)
-    assert _rate(hs, errs) > expected - 0.35, errs
+    assert _rate(hs, errs) > degree + 1 - 0.35, errs
 
 
 def test_perturbation_limit_is_linear_in_eps():

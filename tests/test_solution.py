@@ -60,3 +60,11 @@ def test_save_vtu_round_trip(sol, tmp_path):
     assert m.cells[0].type == "triangle6"
     pts = m.points[:, :2].T
     np.testing.assert_allclose(m.point_data["d"][:, :2].T, sol.displacement(pts), rtol=0, atol=1e-12)
+
+
+def test_save_xdmf_round_trip(sol, tmp_path):
+    path = tmp_path / "field.xdmf"
+    sol.save(path)
+    m = meshio.read(path)
+    pts = m.points[:, :2].T
+    np.testing.assert_allclose(m.point_data["d"][:, :2].T, sol.displacement(pts), rtol=0, atol=1e-12)

@@ -121,10 +121,11 @@ def test_manufactured_solution_sees_lambda():
     assert wrong > 100 * right
 
 
-def test_linear_in_d0():
+@pytest.mark.parametrize("d0", [1e-12, -3.5e5, 1e6])
+def test_linear_in_d0(d0):
     a = sf.solve(RING, lam=LAM, mu=MU, d0=1.0, degree=2, h=0.2)
-    b = sf.solve(RING, lam=LAM, mu=MU, d0=-3.5e5, degree=2, h=0.2)
-    np.testing.assert_allclose(b.dofs, -3.5e5 * a.dofs, rtol=1e-10, atol=1e-10 * 3.5e5)
+    b = sf.solve(RING, lam=LAM, mu=MU, d0=d0, degree=2, h=0.2)
+    np.testing.assert_allclose(b.dofs, d0 * a.dofs, rtol=1e-10, atol=1e-10 * abs(d0))
 
 
 def _discrete_eigenvalue_near(mu, degree=2, h=0.2):
