@@ -55,6 +55,7 @@ class Solution:
     error_estimate: float = float("nan")
     nnz: int = 0
     factor_bytes: int = 0
+    mixed: bool = False
 
     @property
     def ndofs(self) -> int:

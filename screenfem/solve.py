@@ -19,6 +19,7 @@ import time
 import warnings
 
 import numpy as np
+import scipy.sparse as sp
 
 from ._exceptions import NearResonanceWarning, ResonanceError, ToleranceError
 from ._validate import check_finite
@@ -38,6 +39,18 @@ _RESIDUAL_TOL = 1e-8  # relative residual of the direct solve that triggers refi
 #: (≈ 100 at the paper's κ̃ = 6.2, ≈ 4000 at κ̃ = 40) and is harmless for
 #: symmetric data; 1% of the spacing is an exceptional near-coincidence.
 WARN_SPACING_FRACTION = 1e-2
+
+
+#: Above this λ (ν > 0.98) the displacement–pressure (Taylor–Hood) form is used:
+#: the displacement-only form locks (its error constant grows with λ).
+MIXED_LAMBDA = 100.0
+
+
+@functools.lru_cache(maxsize=4)
+def _mixed_operators(geometry, spec: MeshSpec, degree: int):
+    from .mixed import assemble_mixed
+
+    return assemble_mixed(_operators(geometry, spec, degree).basis, degree)
 
 
 @functools.lru_cache(maxsize=4)
@@ -227,17 +240,28 @@ def _solve_fixed(geometry, spec, degree, *, lam, mu, mu_odd, d0, body_force, inn
     if mu_odd:
         K = (K - mu_odd * ops.E).tocsr()
     F = np.zeros(2 * n) if body_force is None else assemble_load(basis, body_force)
+    M = ops.M
+    mixed = lam > MIXED_LAMBDA
+    if mixed:
+        if degree < 2:
+            raise ValueError(f"degree must be >= 2 for lam > {MIXED_LAMBDA:g} "
+                             f"(P1 locks; the mixed Taylor–Hood form needs P2/P1), got {degree}")
+        mops = _mixed_operators(geometry, spec, degree)
+        np_ = mops.C.shape[0]
+        K = sp.bmat([[K - lam * ops.B, mops.G.T], [mops.G, -mops.C / lam]], format="csr")
+        M = sp.block_diag([ops.M, sp.csr_matrix((np_, np_))], format="csr")
+        F = np.concatenate([F, np.zeros(np_)])
     t_asm = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    u = np.zeros(2 * n)
+    u = np.zeros(K.shape[0])
     fixed = []
     for name, g in (("inner", inner or _default_inner(geometry, d0)), ("outer", outer or _zero)):
         dofs, val = _boundary_values(basis, name, g)
         u[dofs], u[dofs + n] = val[0], val[1]
         fixed += [dofs, dofs + n]
     fixed = np.unique(np.concatenate(fixed))
-    free = np.setdiff1d(np.arange(2 * n), fixed)
+    free = np.setdiff1d(np.arange(K.shape[0]), fixed)
     Kii = K[free][:, free]
     rhs = F[free] - K[free][:, fixed] @ u[fixed]
     lu = factorize(Kii, backend=backend)
@@ -259,7 +283,7 @@ def _solve_fixed(geometry, spec, degree, *, lam, mu, mu_odd, d0, body_force, inn
     mu_n, amp = math.nan, 1.0
     # The eigenvalue estimate needs the symmetric pencil (A + λB, M): constant μ, no odd part.
     if check_resonance and mu > 0 and mu_odd == 0.0:
-        Mii = ops.M[free][:, free]
+        Mii = M[free][:, free]
         mu_n = float(_nearest_eigenvalue(lu, Kii, Mii, mu))
         area = float(ops.M[:n, :n].sum())  # ∫ 1 dx
         amp = _check_amplification(mu, mu_n, _weyl_spacing(area, lam))
@@ -273,10 +297,10 @@ def _solve_fixed(geometry, spec, degree, *, lam, mu, mu_odd, d0, body_force, inn
         "total": time.perf_counter() - t_start,
     }
     sol = Solution(
-        geometry=geometry, mesh=mesh, basis=basis, dofs=u, degree=degree, lam=lam, mu=mu,
+        geometry=geometry, mesh=mesh, basis=basis, dofs=u[:2 * n], degree=degree, lam=lam, mu=mu,
         mu_odd=mu_odd, mu_field=mu_field, d0=d0, h=spec.h, timings=timings,
         nearest_eigenvalue=mu_n, amplification=amp,
-        backend=lu.backend, nnz=int(Kii.nnz), factor_bytes=lu.memory_bytes,
+        backend=lu.backend, nnz=int(Kii.nnz), factor_bytes=lu.memory_bytes, mixed=mixed,
     )
     if estimate_error:
         coarse = _solve_fixed(
