@@ -38,6 +38,8 @@ from .odd import (
 from .profiles import RadialProfile, coarse_grain, profile_from_result, radial_profile
 from .radial import RadialConvergenceError, RadialSolution, solve_radial
 from .response import Method, Response, response
+from .runner import run_scene
+from .scenes import Route, Scene, SceneError, load_scene
 from .solution import ErrorNorms, Solution, errors, richardson_estimate
 from .solve import solve
 from .spectrum import Spectrum, spectrum
@@ -68,6 +70,7 @@ __all__ = [
     "KappaFit",
     "lam_from_poisson",
     "LamMuFit",
+    "load_scene",
     "mesh_geometry",
     "Method",
     "Model",
@@ -98,6 +101,10 @@ __all__ = [
     "Response",
     "response",
     "richardson_estimate",
+    "Route",
+    "run_scene",
+    "Scene",
+    "SceneError",
     "ShellFit",
     "Solution",
     "solve",

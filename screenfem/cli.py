@@ -1,4 +1,4 @@
-"""Command line: ``screenfem demo | converge | dem | fit``.
+"""Command line: ``screenfem run | demo | converge | dem | fit``.
 
 Sub-commands of other modules (``dem``, ``fit``) are imported only when used,
 so ``screenfem demo`` never imports numba.
@@ -13,6 +13,7 @@ __all__ = ["main"]
 
 # sub-command → module with ``main(argv) -> int`` (imported lazily)
 _DELEGATES = {
+    "run": ("screenfem.runner", "run a TOML scene: closed form, 1D, FEM or DEM as needed"),
     "dem": ("screenfem.dem.cli", "discrete-element simulations (numba): bench, run"),
     "fit": ("screenfem.fit", "fit kappa_tilde to DEM/LAMMPS displacement data"),
 }

@@ -27,6 +27,7 @@ import os
 import sys
 import tempfile
 import tomllib
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -74,12 +75,18 @@ def _samples(r_in, r_max, n):
 
 
 def _profile_stats(r, d, d0):
-    """Minimum of d/d0, where, and the first sign change (linear interpolation)."""
-    q = np.asarray(d) / d0
-    k = int(np.argmin(q))
-    cross = np.flatnonzero((q[:-1] > 0) & (q[1:] <= 0))
-    zero = (float(r[cross[0]] - q[cross[0]] * (r[cross[0] + 1] - r[cross[0]])
-                  / (q[cross[0] + 1] - q[cross[0]])) if cross.size else math.nan)
+    """Minimum of d/d0, where, and the first sign change (linear interpolation).
+
+    |d/d0| below 1e-9 counts as zero, so the wall (d = 0 up to rounding) is no sign change.
+    """
+    q = np.asarray(d, dtype=float) / d0
+    q = np.where(np.abs(q) < 1e-9, 0.0, q)
+    k = int(np.nanargmin(q))
+    cross = np.flatnonzero((q[:-1] > 0) & (q[1:] < 0))
+    zero = math.nan
+    if cross.size:
+        i = cross[0]
+        zero = float(r[i] - q[i] * (r[i + 1] - r[i]) / (q[i + 1] - q[i]))
     return dict(min_profile=float(q[k]), r_min=float(r[k]), first_zero=zero,
                 sign_change=bool(np.any(q < 0)))
 
@@ -120,7 +127,8 @@ def _cases(law):
     """(label, μ or μ(r), κ̃) for every case of the law."""
     if law.mu_r is not None:
         return [("mu_r", law.mu_r, math.nan)]
-    return [(f"kappa_tilde={kt:g}", mu, kt) for mu, kt in zip(law.mus, law.kappa_tildes)]
+    return [(f"mu={mu:g}" if law.by_mu else f"kappa_tilde={kt:g}", mu, kt)
+            for mu, kt in zip(law.mus, law.kappa_tildes, strict=True)]
 
 
 def _closed_form(scene: Scene, out: Path, echo) -> dict:
@@ -176,6 +184,12 @@ def _r_max(geom) -> float:
     return 0.999 * float(np.min(np.hypot(p[:, 0], p[:, 1])))
 
 
+def _of_x(mu_r, center):
+    """μ(x) of points (2, ...) from μ(r) of the distance to ``center``."""
+    cx, cy = center
+    return lambda x: mu_r(np.hypot(x[0] - cx, x[1] - cy))
+
+
 def _fem(scene: Scene, out: Path, echo, cases=None, geom=None) -> dict:
     from .analytic import RadialField, radial_displacement
     from .solution import errors
@@ -191,11 +205,7 @@ def _fem(scene: Scene, out: Path, echo, cases=None, geom=None) -> dict:
          f"{'amplif.':>8} {'total s':>8}")
     rows, last = [], None
     for label, mu, kt in cases:
-        if callable(mu):
-            cx, cy = g.inner_center
-            mu_x = (lambda prof: lambda x: prof(np.hypot(x[0] - cx, x[1] - cy)))(mu)
-        else:
-            mu_x = mu
+        mu_x = _of_x(mu, g.inner_center) if callable(mu) else mu
         exact = None
         if getattr(g, "is_axisymmetric", False) and not callable(mu) and not mu_odd:
             exact = RadialField(g.r_in, g.r_out, lam, mu, d0)
@@ -207,7 +217,8 @@ def _fem(scene: Scene, out: Path, echo, cases=None, geom=None) -> dict:
             row = dict(label=label, kappa_tilde=kt, mu=None if callable(mu) else mu,
                        degree=sol.degree, h=sol.h, ndofs=sol.ndofs, timings=dict(sol.timings),
                        amplification=sol.amplification, nearest_eigenvalue=sol.nearest_eigenvalue,
-                       error_estimate=sol.error_estimate, d=sol.radial_profile(r))
+                       error_estimate=sol.error_estimate, total_time=sum(sol.timings.values()),
+                       d=sol.radial_profile(r))
             if exact is not None:
                 e = errors(sol, exact)
                 row.update(l2=e.l2, h1=e.h1)
@@ -379,13 +390,19 @@ def run_scene(scene, out_dir, *, force: bool = False, reduced: bool = False,
             echo(f"{path} is up to date (use --force to recompute)")
             return old
     echo(f"scene {scene.name!r}: route {scene.route.value}")
-    result = _ROUTES[scene.route](scene, out, echo)
-    files = ["summary.json", *result.pop("files", [])]
-    if scene.output.figures:
-        files += _figures(scene, result, out)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        result = _ROUTES[scene.route](scene, out, echo)
+        files = ["summary.json", *result.pop("files", [])]
+        if scene.output.figures:
+            files += _figures(scene, result, out)
     result.pop("_field", None)
+    # near-resonance and similar warnings belong in the record, once each
+    notes = list(dict.fromkeys(f"{w.category.__name__}: {w.message}" for w in caught))
+    for n in notes:
+        echo(f"warning: {n}")
     summary = dict(screenfem_version=__version__, scene=scene_summary(scene), **result,
-                   files=files)
+                   warnings=notes, files=files)
     _write_json(path, summary)
     echo(f"wrote {', '.join(str(out / f) for f in files)}")
     return json.loads(path.read_text())

@@ -158,87 +158,41 @@ class _Table:
                 raise SceneError(f"{self.key(k)}: unknown key; allowed: {', '.join(allowed)}")
 
 
-# value checkers: the docstring is the "what is allowed" of the error message
-def _number(v):
-    """a finite number"""
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-        raise ValueError
-    return float(v)
+# Value checkers: each returns the converted value or raises ValueError; its
+# docstring is the "what is allowed" of the error message.
+def _checker(doc, ok, conv=float):
+    def check(v):
+        if not ok(v):
+            raise ValueError
+        return conv(v)
+
+    check.__doc__ = doc
+    return check
 
 
-def _positive(v):
-    """a number > 0"""
-    if _number(v) <= 0:
-        raise ValueError
-    return float(v)
+def _isnum(v) -> bool:
+    return not isinstance(v, bool) and isinstance(v, (int, float)) and math.isfinite(v)
 
 
-def _fraction(v):
-    """a number in (-1, 1)"""
-    if not -1 < _number(v) < 1:
-        raise ValueError
-    return float(v)
+def _isint(v) -> bool:
+    return not isinstance(v, bool) and isinstance(v, int)
 
 
-def _boolean(v):
-    """true or false"""
-    if not isinstance(v, bool):
-        raise ValueError
-    return v
-
-
-def _text(v):
-    """a string"""
-    if not isinstance(v, str):
-        raise ValueError
-    return v
-
-
-def _count(v):
-    """an integer >= 1"""
-    if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-        raise ValueError
-    return v
-
-
-def _natural(v):
-    """an integer >= 0"""
-    if isinstance(v, bool) or not isinstance(v, int) or v < 0:
-        raise ValueError
-    return v
-
-
-def _lam(v):
-    """a number > -1"""
-    if _number(v) <= -1:
-        raise ValueError
-    return float(v)
-
-
-def _nu(v):
-    """a Poisson ratio in (-1, 1)"""
-    return _fraction(v)
-
-
-def _tol(v):
-    """a number in (0, 0.1)"""
-    if not 0 < _number(v) < 0.1:
-        raise ValueError
-    return float(v)
-
-
-def _pressure(v):
-    """a number in (0, 1) (P~ = P/k_n)"""
-    if not 0 < _number(v) < 1:
-        raise ValueError
-    return float(v)
-
-
-def _degree(v):
-    """one of 1, 2, 3, 4"""
-    if isinstance(v, bool) or v not in (1, 2, 3, 4):
-        raise ValueError
-    return int(v)
+_number = _checker("a finite number", _isnum)
+_positive = _checker("a number > 0", lambda v: _isnum(v) and v > 0)
+_nonneg = _checker("a number >= 0", lambda v: _isnum(v) and v >= 0)
+_nonzero = _checker("a number != 0", lambda v: _isnum(v) and v != 0)
+_fraction = _checker("a number in (-1, 1)", lambda v: _isnum(v) and -1 < v < 1)
+_nu = _checker("a Poisson ratio in (-1, 1)", lambda v: _isnum(v) and -1 < v < 1)
+_lam = _checker("a number > -1", lambda v: _isnum(v) and v > -1)
+_tol = _checker("a number in (0, 0.1)", lambda v: _isnum(v) and 0 < v < 0.1)
+_pressure = _checker("a number in (0, 1) (P~ = P/k_n)", lambda v: _isnum(v) and 0 < v < 1)
+_packing_fraction = _checker("a number in (0, 0.5]", lambda v: _isnum(v) and 0 < v <= 0.5)
+_boolean = _checker("true or false", lambda v: isinstance(v, bool), bool)
+_text = _checker("a string", lambda v: isinstance(v, str), str)
+_count = _checker("an integer >= 1", lambda v: _isint(v) and v >= 1, int)
+_natural = _checker("an integer >= 0", lambda v: _isint(v) and v >= 0, int)
+_degree = _checker("one of 1, 2, 3, 4", lambda v: _isint(v) and v in (1, 2, 3, 4), int)
 
 
 def _listof(check):
@@ -398,6 +352,7 @@ class Law:
     mu_r: MuProfile | None
     mu_odd: float
     d0: float
+    by_mu: bool = False  # the cases were given as law.mu (else law.kappa_tilde)
 
 
 def _law(t: _Table, r_in: float, r_out: float) -> Law:
@@ -424,7 +379,8 @@ def _law(t: _Table, r_in: float, r_out: float) -> Law:
         kts = tuple(kappa_tilde_from_mu(m, r_out=r_out, lam=lam) for m in mus)
     elif given[0] == "mu_r":
         mu_r = MuProfile(t.get("mu_r", _expression), lam=lam, r_in=r_in, r_out=r_out)
-        vals = mu_r(np.linspace(r_in, r_out, 33))
+        with np.errstate(all="ignore"):
+            vals = mu_r(np.linspace(r_in, r_out, 33))
         if not np.all(np.isfinite(vals)):
             raise SceneError(f"law.mu_r = {_show(mu_r.expression)}: must be finite on "
                              f"[r_in, r_out] = [{r_in}, {r_out}]")
@@ -449,23 +405,10 @@ def _law(t: _Table, r_in: float, r_out: float) -> Law:
         mu_r = MuProfile(None, edges=tuple(edges), values=tuple(values), lam=lam, r_in=r_in,
                          r_out=r_out)
     law = Law(lam=lam, mus=mus, kappa_tildes=kts, mu_r=mu_r,
-              mu_odd=t.get("mu_odd", _number, 0.0), d0=t.get("d0", _nonzero, 1.0))
+              mu_odd=t.get("mu_odd", _number, 0.0), d0=t.get("d0", _nonzero, 1.0),
+              by_mu=given[0] == "mu")
     t.done({"lam", "nu", "kappa_tilde", "mu", "mu_r", "shells", "screened", "mu_odd", "d0"})
     return law
-
-
-def _nonneg(v):
-    """a number >= 0"""
-    if _number(v) < 0:
-        raise ValueError
-    return float(v)
-
-
-def _nonzero(v):
-    """a number != 0"""
-    if _number(v) == 0:
-        raise ValueError
-    return float(v)
 
 
 @dataclass(frozen=True)
@@ -513,13 +456,6 @@ def _dem(t: _Table) -> Dem:
             bins=t.get("bins", _count, 20))
     t.done()
     return d
-
-
-def _packing_fraction(v):
-    """a number in (0, 0.5]"""
-    if not 0 < _number(v) <= 0.5:
-        raise ValueError
-    return float(v)
 
 
 @dataclass(frozen=True)
@@ -690,7 +626,10 @@ def scene_from_dict(data: dict, *, reduced: bool = False, overrides: dict | None
     if route is Route.FEM_2D and solver.tol and len(solver.degrees) > 1:
         raise SceneError(f"solver.degree = {list(solver.degrees)}: with solver.tol give at most "
                          "one degree")
-    if route in (Route.DEM, Route.SWEEP) and solver.field and not fit.kappa:
+    if route is Route.SWEEP and solver.field:
+        raise SceneError("solver.field = true: not with [sweep] (run one task as a [dem] scene "
+                         "to get its field)")
+    if route is Route.DEM and solver.field and not fit.kappa:
         raise SceneError("solver.field = true: a DEM scene couples to the FEM field through the "
                          "fitted kappa_tilde; set fit.kappa = true")
     digest = hashlib.sha256(json.dumps(data, sort_keys=True, default=str).encode()).hexdigest()
