@@ -7,8 +7,13 @@ error against the closed form and the end-to-end wall time (mesh + assemble
 + solve; screenfem also its resonance diagnostics), then interpolates, per
 degree, the time at which 1e-6 and 1e-9 are reached and reports the best
 degree's time for each code and their ratio. NGSolve runs only when it is
-importable (``pip install ngsolve``); its error is integrated against a
-Chebyshev interpolant of the closed-form profile accurate to ~1e-15.
+importable (``pip install ngsolve``) and ``--ngsolve`` is given; its error is
+integrated against a Chebyshev interpolant of the closed-form profile.
+
+Known problem: NGSolve expands the Clenshaw recurrence of the exact profile
+into a huge coefficient-function tree (minutes and >5 GB at degree ~100), so
+the NGSolve half does not finish yet; the error evaluation there needs
+another route (e.g. point evaluation on a quadrature of its mesh).
 """
 
 import argparse
@@ -24,7 +29,7 @@ LAM, KAPPA_TILDE = 3.0, 6.2
 TARGETS = (1e-6, 1e-9)
 
 
-def run_screenfem(r_in, r_out, degrees=(2, 3, 4), hs=(0.2, 0.1, 0.05, 0.025, 0.0125)):
+def run_screenfem(r_in, r_out, degrees=(2, 3, 4), hs=(0.2, 0.1, 0.05, 0.035, 0.025, 0.0175)):
     from screenfem.convergence import _clear_caches
 
     mu = sf.mu_from_kappa_tilde(KAPPA_TILDE, r_out=r_out, lam=LAM)
@@ -40,7 +45,7 @@ def run_screenfem(r_in, r_out, degrees=(2, 3, 4), hs=(0.2, 0.1, 0.05, 0.025, 0.0
             err = sf.errors(sol, exact).l2
             rows.append(dict(code="screenfem", degree=k, h=h, ndofs=sol.ndofs, l2=err, seconds=wall))
             print(f"screenfem P{k} h={h:<7g} DOFs={sol.ndofs:>8d} L2={err:.2e} t={wall:.2f}s", flush=True)
-            if err < min(TARGETS) / 3 or sol.ndofs > 1.2e6:
+            if err < min(TARGETS) / 3 or sol.ndofs > 6e5:
                 break
     return rows
 
@@ -58,7 +63,7 @@ def _chebyshev_profile(r_in, r_out, mu):
     return c
 
 
-def run_ngsolve(r_in, r_out, degrees=(2, 3, 4), hs=(0.2, 0.1, 0.05, 0.025, 0.0125)):
+def run_ngsolve(r_in, r_out, degrees=(2, 3, 4), hs=(0.2, 0.1, 0.05, 0.035, 0.025, 0.0175)):
     try:
         import ngsolve as ng
         from netgen.occ import Circle, OCCGeometry
@@ -100,7 +105,7 @@ def run_ngsolve(r_in, r_out, degrees=(2, 3, 4), hs=(0.2, 0.1, 0.05, 0.025, 0.012
                           / ng.Integrate(ng.InnerProduct(ex, ex), mesh, order=2 * k + 4))
             rows.append(dict(code="ngsolve", degree=k, h=h, ndofs=fes.ndof, l2=float(err), seconds=wall))
             print(f"ngsolve   P{k} h={h:<7g} DOFs={fes.ndof:>8d} L2={err:.2e} t={wall:.2f}s", flush=True)
-            if err < min(TARGETS) / 3 or fes.ndof > 1.2e6:
+            if err < min(TARGETS) / 3 or fes.ndof > 6e5:
                 break
     return rows
 
@@ -122,9 +127,10 @@ if __name__ == "__main__":
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--scene", choices=sorted(SCENES), default="ring")
     p.add_argument("--out", default="bench_fem.json")
+    p.add_argument("--ngsolve", action="store_true", help="also run NGSolve (see the known problem)")
     args = p.parse_args()
     r_in, r_out = SCENES[args.scene]
-    rows = run_screenfem(r_in, r_out) + run_ngsolve(r_in, r_out)
+    rows = run_screenfem(r_in, r_out) + (run_ngsolve(r_in, r_out) if args.ngsolve else [])
     table = {}
     print(f"\nscene {args.scene}: r_in/r_out = {r_in / r_out}, kappa_tilde = {KAPPA_TILDE}, lam = {LAM}")
     print(f"{'target':>8} {'screenfem s':>12} {'ngsolve s':>10} {'ratio':>6}")
