@@ -8,12 +8,8 @@ error against the closed form and the end-to-end wall time (mesh + assemble
 degree, the time at which 1e-6 and 1e-9 are reached and reports the best
 degree's time for each code and their ratio. NGSolve runs only when it is
 importable (``pip install ngsolve``) and ``--ngsolve`` is given; its error is
-integrated against a Chebyshev interpolant of the closed-form profile.
-
-Known problem: NGSolve expands the Clenshaw recurrence of the exact profile
-into a huge coefficient-function tree (minutes and >5 GB at degree ~100), so
-the NGSolve half does not finish yet; the error evaluation there needs
-another route (e.g. point evaluation on a quadrature of its mesh).
+integrated against a piecewise-polynomial CoefficientFunction of the
+closed-form profile (accurate to ~1e-13).
 """
 
 import argparse
@@ -50,17 +46,35 @@ def run_screenfem(r_in, r_out, degrees=(2, 3, 4), hs=(0.2, 0.1, 0.05, 0.035, 0.0
     return rows
 
 
-def _chebyshev_profile(r_in, r_out, mu):
-    """Chebyshev coefficients of d_r on [r_in, r_out] (degree chosen for ~1e-15)."""
+def _profile_cf(ng, r_in, r_out, mu, rr, pieces=96, degree=9):
+    """The closed-form profile as an NGSolve CoefficientFunction of rr.
+
+    Piecewise polynomials on geometrically spaced intervals (uniform relative
+    accuracy for the r_in/r-like profile, ~1e-13 here), each in Horner form in
+    a local variable and selected by a balanced IfPos tree: no deep shared
+    subexpressions, which NGSolve would evaluate exponentially often.
+    """
     from numpy.polynomial import chebyshev
 
-    for n in (64, 128, 256, 512):
-        x = np.cos(np.pi * (np.arange(n) + 0.5) / n)
-        r = r_in + (x + 1) * (r_out - r_in) / 2
-        c = chebyshev.chebfit(x, sf.radial_displacement(r, r_in=r_in, r_out=r_out, lam=LAM, mu=mu), n - 1)
-        if np.max(np.abs(c[-8:])) < 1e-16:
-            return c
-    return c
+    edges = np.geomspace(r_in, r_out, pieces + 1)
+    leaves = []
+    for a, b in zip(edges[:-1], edges[1:], strict=True):
+        x = np.cos(np.pi * (np.arange(degree + 1) + 0.5) / (degree + 1))
+        vals = sf.radial_displacement(a + (x + 1) * (b - a) / 2, r_in=r_in, r_out=r_out, lam=LAM, mu=mu)
+        mono = chebyshev.cheb2poly(chebyshev.chebfit(x, vals, degree))
+        s = 2 * (rr - a) / (b - a) - 1
+        p = float(mono[-1])
+        for c in mono[-2::-1]:
+            p = p * s + float(c)
+        leaves.append(p)
+
+    def tree(lo, hi):
+        if hi - lo == 1:
+            return leaves[lo]
+        mid = (lo + hi) // 2
+        return ng.IfPos(rr - float(edges[mid]), tree(mid, hi), tree(lo, mid))
+
+    return tree(0, pieces)
 
 
 def run_ngsolve(r_in, r_out, degrees=(2, 3, 4), hs=(0.2, 0.1, 0.05, 0.035, 0.025, 0.0175)):
@@ -71,7 +85,9 @@ def run_ngsolve(r_in, r_out, degrees=(2, 3, 4), hs=(0.2, 0.1, 0.05, 0.035, 0.025
         print("NGSolve not installed: skipping (pip install ngsolve)")
         return []
     mu = sf.mu_from_kappa_tilde(KAPPA_TILDE, r_out=r_out, lam=LAM)
-    coef = _chebyshev_profile(r_in, r_out, mu)
+    rr = ng.sqrt(ng.x**2 + ng.y**2)
+    prof = _profile_cf(ng, r_in, r_out, mu, rr)
+    ex = ng.CF((prof * ng.x / rr, prof * ng.y / rr))
     rows = []
     for k in degrees:
         for h in hs:
@@ -89,18 +105,10 @@ def run_ngsolve(r_in, r_out, degrees=(2, 3, 4), hs=(0.2, 0.1, 0.05, 0.035, 0.025
                                 + LAM * ng.div(u) * ng.div(v) * ng.dx - mu * u * v * ng.dx)
             a.Assemble()
             gfu = ng.GridFunction(fes)
-            rr = ng.sqrt(ng.x**2 + ng.y**2)
             gfu.Set(ng.CF((ng.x / rr, ng.y / rr)), definedon=mesh.Boundaries("inner"))
             res = -(a.mat * gfu.vec)
             gfu.vec.data += a.mat.Inverse(fes.FreeDofs(), inverse="sparsecholesky") * res
             wall = time.perf_counter() - t
-            # exact field from the Chebyshev interpolant via Clenshaw in CoefficientFunctions
-            s = 2 * (rr - r_in) / (r_out - r_in) - 1
-            b1, b2 = 0 * s, 0 * s
-            for c in coef[:0:-1]:
-                b1, b2 = 2 * s * b1 - b2 + float(c), b1
-            prof = s * b1 - b2 + float(coef[0])
-            ex = ng.CF((prof * ng.x / rr, prof * ng.y / rr))
             err = np.sqrt(ng.Integrate(ng.InnerProduct(gfu - ex, gfu - ex), mesh, order=2 * k + 4)
                           / ng.Integrate(ng.InnerProduct(ex, ex), mesh, order=2 * k + 4))
             rows.append(dict(code="ngsolve", degree=k, h=h, ndofs=fes.ndof, l2=float(err), seconds=wall))
@@ -127,10 +135,10 @@ if __name__ == "__main__":
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--scene", choices=sorted(SCENES), default="ring")
     p.add_argument("--out", default="bench_fem.json")
-    p.add_argument("--ngsolve", action="store_true", help="also run NGSolve (see the known problem)")
+    p.add_argument("--no-ngsolve", action="store_true", help="run screenfem only")
     args = p.parse_args()
     r_in, r_out = SCENES[args.scene]
-    rows = run_screenfem(r_in, r_out) + (run_ngsolve(r_in, r_out) if args.ngsolve else [])
+    rows = run_screenfem(r_in, r_out) + ([] if args.no_ngsolve else run_ngsolve(r_in, r_out))
     table = {}
     print(f"\nscene {args.scene}: r_in/r_out = {r_in / r_out}, kappa_tilde = {KAPPA_TILDE}, lam = {LAM}")
     print(f"{'target':>8} {'screenfem s':>12} {'ngsolve s':>10} {'ratio':>6}")
