@@ -9,8 +9,6 @@ run so that each time is a cold, end-to-end one.
 
 import csv
 import json
-import os
-import tempfile
 import time
 import tracemalloc
 from dataclasses import asdict, dataclass
@@ -18,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ._atomic import atomic_write_text
 from .analytic import RadialField, mu_from_kappa_tilde
 from .geometry import Annulus
 from .solution import errors
@@ -99,13 +98,6 @@ def observed_slopes(rows, x="ndofs", y="l2") -> dict:
     return out
 
 
-def _atomic_text(path: Path, text: str):
-    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
-    with os.fdopen(fd, "w") as f:
-        f.write(text)
-    os.replace(tmp, path)
-
-
 def write_results(rows, scene: ConvergenceScene, out: Path) -> None:
     """``work_precision.csv`` and ``work_precision.json`` (with the slopes) in ``out``."""
     out.mkdir(parents=True, exist_ok=True)
@@ -115,10 +107,10 @@ def write_results(rows, scene: ConvergenceScene, out: Path) -> None:
     w = csv.DictWriter(buf, fieldnames=list(rows[0]))
     w.writeheader()
     w.writerows(rows)
-    _atomic_text(out / "work_precision.csv", buf.getvalue())
+    atomic_write_text(out / "work_precision.csv", buf.getvalue())
     data = {"scene": asdict(scene), "runs": rows,
             "slope_l2_vs_dofs": observed_slopes(rows), "slope_l2_vs_time": observed_slopes(rows, "t_total")}
-    _atomic_text(out / "work_precision.json", json.dumps(data, indent=2))
+    atomic_write_text(out / "work_precision.json", json.dumps(data, indent=2))
 
 
 def plot_work_precision(rows, path) -> None:

@@ -6,13 +6,12 @@ Scene (Mondal et al., simulation half of Fig. 3): r_in/r_out = 0.0083,
 
 import json
 import math
-import os
-import tempfile
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
 
+from ._atomic import atomic_write_text
 from .analytic import RadialField, mu_from_kappa_tilde, radial_displacement
 from .geometry import Annulus
 from .solution import errors
@@ -39,10 +38,7 @@ class DemoScene:
 
 
 def _write_json(path: Path, data) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
-    with os.fdopen(fd, "w") as f:
-        json.dump(data, f, indent=2)
-    os.replace(tmp, path)
+    atomic_write_text(path, json.dumps(data, indent=2))
 
 
 def run_demo(out: Path, scene: DemoScene = DemoScene(), *, force: bool = False, echo=print):

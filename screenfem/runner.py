@@ -23,15 +23,14 @@ import dataclasses
 import enum
 import json
 import math
-import os
 import sys
-import tempfile
 import tomllib
 import warnings
 from pathlib import Path
 
 import numpy as np
 
+from ._atomic import atomic_write_text
 from .scenes import FieldFormat, Route, Scene, SceneError, load_scene, scene_summary
 
 __all__ = ["main", "run_scene"]
@@ -59,14 +58,7 @@ def _jsonable(x):
 
 
 def _write_json(path: Path, data) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".summary-", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as f:
-            json.dump(_jsonable(data), f, indent=2)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    atomic_write_text(path, json.dumps(_jsonable(data), indent=2))
 
 
 def _samples(r_in, r_max, n):

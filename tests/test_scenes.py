@@ -232,7 +232,7 @@ def test_rerun_is_noop_unless_forced_or_changed(tmp_path):
     stamp = (summary.stat().st_ino, summary.stat().st_mtime_ns)
     s = run_scene(path, tmp_path, reduced=True, overrides={"output.points": 30}, echo=quiet)
     assert (summary.stat().st_ino, summary.stat().st_mtime_ns) != stamp and len(s["r"]) == 30
-    assert not list(tmp_path.glob("*.tmp")) and not list(tmp_path.glob(".summary-*"))
+    assert not list(tmp_path.glob("*.tmp")) and not list(tmp_path.glob(".*.tmp"))
 
 
 def test_cli_run_help_and_errors(tmp_path, capsys):
