@@ -353,6 +353,22 @@ def radial_displacement_derivative(r, *, r_in, r_out, lam, mu, d0=1.0):
     return _profile(r, r_in, r_out, lam, mu, d0, deriv=True)
 
 
+def polar_frame(x, center):
+    """r, r̂ and θ̂ (each of shape (2, ...) for the unit vectors) of points x about ``center``."""
+    x = np.asarray(x, dtype=float)
+    dx, dy = x[0] - center[0], x[1] - center[1]
+    r = np.hypot(dx, dy)
+    er = np.stack([dx / r, dy / r])
+    return r, er, np.stack([-er[1], er[0]])
+
+
+def polar_gradient(r, er, et, u, v, du, dv):
+    """∇(u r̂ + v θ̂) with [i, j] = ∂d_i/∂x_j: (u' r̂ + v' θ̂)⊗r̂ + (u θ̂ − v r̂)/r ⊗ θ̂."""
+    d_r = du * er + dv * et
+    d_t = (u * et - v * er) / r
+    return d_r[:, None] * er[None, :] + d_t[:, None] * et[None, :]
+
+
 @dataclass(frozen=True)
 class RadialField:
     """The closed-form central-inflation field d = d_r(|x − c|) r̂ as a 2D vector field.
@@ -369,13 +385,6 @@ class RadialField:
     d0: float = 1.0
     center: tuple[float, float] = (0.0, 0.0)
 
-    def _polar(self, x):
-        x = np.asarray(x, dtype=float)
-        dx = x[0] - self.center[0]
-        dy = x[1] - self.center[1]
-        r = np.hypot(dx, dy)
-        return r, dx / r, dy / r
-
     def _profile(self, r, deriv):
         # The analytic continuation just outside [r_in, r_out] is needed where a
         # curved mesh's quadrature points fall a distance O(h³) outside the circles.
@@ -383,17 +392,13 @@ class RadialField:
 
     def value(self, x):
         """d(x), shape (2, ...) for x of shape (2, ...)."""
-        r, ex, ey = self._polar(x)
-        u = self._profile(r, False)
-        return np.stack([u * ex, u * ey])
+        r, er, _ = polar_frame(x, self.center)
+        return self._profile(r, False) * er
 
     __call__ = value
 
     def grad(self, x):
-        """∇d(x), shape (2, 2, ...): u' r̂⊗r̂ + (u/r)(I − r̂⊗r̂)."""
-        r, ex, ey = self._polar(x)
-        u, du = self._profile(r, False), self._profile(r, True)
-        e = np.stack([ex, ey])
-        ee = e[:, None] * e[None, :]
-        eye = np.eye(2).reshape((2, 2) + (1,) * r.ndim)
-        return du * ee + (u / r) * (eye - ee)
+        """∇d(x), shape (2, 2, ...): u' r̂⊗r̂ + (u/r) θ̂⊗θ̂."""
+        r, er, et = polar_frame(x, self.center)
+        zero = np.zeros_like(r)
+        return polar_gradient(r, er, et, self._profile(r, False), zero, self._profile(r, True), zero)

@@ -63,6 +63,8 @@ from .analytic import (
     WARN_AMPLIFICATION,
     radial_displacement,
     radial_displacement_derivative,
+    polar_frame,
+    polar_gradient,
 )
 
 __all__ = [
@@ -287,13 +289,6 @@ class OddRadialField:
     d0: float = 1.0
     center: tuple[float, float] = (0.0, 0.0)
 
-    def _polar(self, x):
-        x = np.asarray(x, dtype=float)
-        dx, dy = x[0] - self.center[0], x[1] - self.center[1]
-        r = np.hypot(dx, dy)
-        er = np.stack([dx / r, dy / r])
-        return r, er, np.stack([-er[1], er[0]])
-
     def _kw(self):
         return dict(
             r_in=self.r_in, r_out=self.r_out, lam=self.lam, mu=self.mu,
@@ -302,7 +297,7 @@ class OddRadialField:
 
     def value(self, x):
         """d(x), shape (2, ...) for x of shape (2, ...)."""
-        r, er, et = self._polar(x)
+        r, er, et = polar_frame(x, self.center)
         u, v = odd_radial_displacement(r, **self._kw())
         return u * er + v * et
 
@@ -310,9 +305,7 @@ class OddRadialField:
 
     def grad(self, x):
         """∇d(x), shape (2, 2, ...): (u' r̂ + v' θ̂)⊗r̂ + (u θ̂ − v r̂)/r ⊗ θ̂."""
-        r, er, et = self._polar(x)
+        r, er, et = polar_frame(x, self.center)
         u, v = odd_radial_displacement(r, **self._kw())
         du, dv = odd_radial_displacement_derivative(r, **self._kw())
-        d_r = du * er + dv * et
-        d_t = (u * et - v * er) / r
-        return d_r[:, None] * er[None, :] + d_t[:, None] * et[None, :]
+        return polar_gradient(r, er, et, u, v, du, dv)
