@@ -7,6 +7,11 @@ from pathlib import Path
 
 __all__ = ["atomic_open", "atomic_write_text"]
 
+# mkstemp creates 0600 files; outputs should get the usual 0666 & ~umask
+# (readable by collaborators on a shared file system). Read once: os.umask sets it.
+_UMASK = os.umask(0)
+os.umask(_UMASK)
+
 
 @contextlib.contextmanager
 def atomic_open(path, mode: str = "w"):
@@ -15,6 +20,7 @@ def atomic_open(path, mode: str = "w"):
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
+        os.chmod(tmp, 0o666 & ~_UMASK)
         with os.fdopen(fd, mode) as f:
             yield f
             f.flush()

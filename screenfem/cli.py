@@ -1,7 +1,8 @@
-"""Command line: ``screenfem run | demo | converge | dem | fit``.
+"""Command line: ``screenfem run | demo | converge | dem | fit | sweep``.
 
-Sub-commands of other modules (``dem``, ``fit``) are imported only when used,
-so ``screenfem demo`` never imports numba.
+Sub-commands of other modules (``run``, ``dem``, ``fit``, ``sweep``) are imported
+only when used, so ``screenfem demo`` never imports numba and only
+``screenfem sweep`` imports dask.
 """
 
 import argparse
@@ -16,6 +17,7 @@ _DELEGATES = {
     "run": ("screenfem.runner", "run a TOML scene: closed form, 1D, FEM or DEM as needed"),
     "dem": ("screenfem.dem.cli", "discrete-element simulations (numba): bench, run"),
     "fit": ("screenfem.fit", "fit kappa_tilde to DEM/LAMMPS displacement data"),
+    "sweep": ("screenfem.sweep", "run a scene's [sweep] grid of DEM + fit tasks on dask.distributed"),
 }
 
 

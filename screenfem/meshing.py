@@ -283,14 +283,29 @@ def _read(path: Path):
     return dataclasses.replace(m2, doflocs=doflocs).with_boundaries(boundaries)
 
 
+# local (vertex a, vertex b, edge nodes at t = 1/4, 1/2, 3/4 from a to b) of the
+# three edges of a 15-node triangle in scikit-fem's ElementTriP4 numbering;
+# its nodes 12-14 are interior
+_P4_EDGES = ((0, 1, 3, 4, 5), (1, 2, 6, 7, 8), (0, 2, 9, 10, 11))
+_P4_FACE = (12, 13, 14)
+
+
 def _lift_quartic(mesh2, geometry):
     """Quartic-geometry mesh (15-node triangles) from a quadratic one.
 
-    Every node is placed by the quadratic map (so the quartic map equals it in
-    the interior, a smooth choice), then the edge nodes of boundary facets are
-    moved onto the exact curve where the geometry knows it. The move is
-    O(h³), so the map's derivatives stay bounded and P3/P4 elements keep their
-    optimal rates (with quadratic geometry P4 is capped at ~4).
+    Every node is first placed by the quadratic map; then the nodes of
+    boundary facets are moved onto the exact curve where the geometry knows
+    it (vertices too: gmsh put them on its spline, not on the exact curve),
+    and the interior nodes of each boundary triangle follow the polynomial
+    of least degree that continues the edge move δ(t) = t(1−t)(c0 + c1 s +
+    c2 s²), s = 2t − 1, into the triangle: λ_aλ_b(c0 + c1(λ_b − λ_a) +
+    c2(λ_b − λ_a)²), zero on the other two edges.  The O(h³) cubic part of
+    δ (c1, from the change of curvature along the edge) then stays cubic;
+    leaving the interior nodes where the quadratic map put them (or any
+    blending that makes it quartic) leaves 4th derivatives of the map O(h³)
+    instead of O(h⁴) (Lenoir's condition) and costs half an order: P3/P4
+    rates 3.6/4.55 on a two-mode perturbed container, 4.0/5.2 with this.
+    Circles hid it: constant curvature has no cubic part.
     """
     from skfem import ElementTriP4, MeshTri2
 
@@ -299,15 +314,37 @@ def _lift_quartic(mesh2, geometry):
         elem: type = ElementTriP4
 
     m4 = MeshTri4.from_mesh(mesh2).with_boundaries(mesh2.boundaries)
-    doflocs = m4.doflocs.copy()
+    quad = m4.doflocs
+    doflocs = quad.copy()
+    edofs = m4.dofs.element_dofs
+    ref = ElementTriP4.doflocs[list(_P4_FACE)]
+    bary = np.stack([1.0 - ref[:, 0] - ref[:, 1], ref[:, 0], ref[:, 1]])  # (3 vertices, 3 nodes)
     for name in ("inner", "outer"):
+        project = getattr(geometry, f"project_{name}")
         facets = m4.boundaries[name]
-        # vertices too: gmsh put them on its spline, which is not the exact curve
         dofs = np.concatenate([np.unique(m4.facets[:, facets]),
                                m4.dofs.get_facet_dofs(facets).flatten()])
-        moved = getattr(geometry, f"project_{name}")(doflocs[:, dofs])
-        if moved is not None:
-            doflocs[:, dofs] = moved
+        moved = project(quad[:, dofs])
+        if moved is None:
+            continue
+        doflocs[:, dofs] = moved
+        elems = m4.f2t[0, facets]
+        for j, (a, b, e1, e2, e3) in enumerate(_P4_EDGES):
+            on = m4.t2f[j, elems] == facets
+            if not np.any(on):
+                continue
+            e = edofs[:, elems[on]]
+            # the edge move δ(t) = t(1-t)(c0 + c1 s + c2 s²), s = 2t - 1, from its
+            # values at t = 1/4, 1/2, 3/4 ...
+            d1, d2, d3 = (doflocs[:, e[k]] - quad[:, e[k]] for k in (e1, e2, e3))
+            c0 = 4.0 * d2
+            c1 = 16.0 * (d3 - d1) / 3.0
+            c2 = 4.0 * (8.0 * (d1 + d3) / 3.0 - c0)
+            for k, node in enumerate(_P4_FACE):
+                # ... continued by the polynomial of least degree in each term
+                la, lb = bary[a, k], bary[b, k]
+                sd = lb - la
+                doflocs[:, e[node]] += la * lb * (c0 + c1 * sd + c2 * sd * sd)
     return dataclasses.replace(m4, doflocs=doflocs).with_boundaries(mesh2.boundaries)
 
 

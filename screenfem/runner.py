@@ -9,8 +9,9 @@ Routes (:class:`~screenfem.scenes.Route`, decided on load):
   (gmsh, scikit-fem); never numba.
 * ``dem`` — the DEM protocol (numba), its radial profile and fits; gmsh only
   when ``solver.field = true`` couples the fitted κ̃ to a FEM field.
-* ``sweep`` — the ``[sweep]`` grid of DEM + fit tasks, run one after the
-  other (``screenfem sweep`` will distribute the same file on Dask).
+* ``sweep`` — the ``[sweep]`` grid of DEM + fit tasks (:func:`sweep_task`), run
+  one after the other (``screenfem sweep``, :mod:`screenfem.sweep`, distributes
+  the same tasks on Dask).
 
 Outputs in DIR: ``summary.json`` (every number printed, written atomically),
 ``profiles.png`` (and ``field.png``) when ``output.figures``, ``field.vtu`` /
@@ -33,7 +34,7 @@ import numpy as np
 from ._atomic import atomic_write_text
 from .scenes import FieldFormat, Route, Scene, SceneError, load_scene, scene_summary
 
-__all__ = ["main", "run_scene"]
+__all__ = ["main", "run_scene", "sweep_task"]
 
 
 def _jsonable(x):
@@ -236,7 +237,7 @@ def _fem(scene: Scene, out: Path, echo, cases=None, geom=None) -> dict:
 # --------------------------------------------------------------------------
 # DEM routes
 # --------------------------------------------------------------------------
-def _dem_task(scene: Scene, dem, echo) -> dict:
+def _dem_task(scene: Scene, dem, echo, progress=None) -> dict:
     from .dem import CompressionMethod, ContactLaw, ProtocolParams, compress, inflate_center
     from .dem import random_packing
     from .profiles import profile_from_result
@@ -249,8 +250,8 @@ def _dem_task(scene: Scene, dem, echo) -> dict:
                             deflate=dem.deflate, law=ContactLaw(mu=dem.friction))
     packing = random_packing(dem.n, packing_fraction=dem.packing_fraction, seed=dem.seed,
                              outline=outline)
-    c = compress(packing, params)
-    res = inflate_center(c)
+    c = compress(packing, params, progress=progress)
+    res = inflate_center(c, progress=progress)
     prof = profile_from_result(res, bins=dem.bins)
     echo(f"DEM n = {dem.n}, seed = {dem.seed}: P~ = {c.pressure:.4g} (wall {c.pressure_wall:.4g}, "
          f"target {dem.pressure:.4g}), r_in = {res.r_in:.4g}, r_out = {res.r_out:.4g}, "
@@ -285,11 +286,34 @@ def _dem(scene: Scene, out: Path, echo) -> dict:
     return result
 
 
+def sweep_task(scene: Scene, point: dict, echo=print, progress=None) -> dict:
+    """One task of ``scene.sweep``: the ``[dem]`` protocol with ``point``'s keys, profile, fits.
+
+    Parameters
+    ----------
+    scene : Scene
+        A scene with ``[dem]`` (and usually ``[sweep]``) sections.
+    point : dict
+        Swept ``[dem]`` keys, one item of :meth:`screenfem.scenes.Sweep.tasks`,
+        e.g. ``{"pressure": 2e-6, "seed": 5, "n": 80}``.
+    echo : callable
+        Receives the one-line reports of the protocol and of the fit.
+    progress : screenfem.dem.Progress, optional
+        The DEM's status line (default: one on stderr when it is a terminal).
+
+    Returns
+    -------
+    dict
+        The task record of the ``dem`` route (``screenfem run``'s ``summary.json``).
+    """
+    return _dem_task(scene, dataclasses.replace(scene.dem, **point), echo, progress)
+
+
 def _sweep(scene: Scene, out: Path, echo) -> dict:
     tasks = []
     for i, t in enumerate(scene.sweep.tasks()):
         echo(f"task {i + 1}/{len(scene.sweep.tasks())}: {t}")
-        tasks.append(_dem_task(scene, dataclasses.replace(scene.dem, **t), echo))
+        tasks.append(sweep_task(scene, t, echo))
     return dict(tasks=tasks)
 
 
@@ -417,14 +441,19 @@ def _parser():
                                 "DIR/summary.json, figures and fields.")
     p.add_argument("scene", help="scene file (TOML), e.g. examples/scenes/paper_profiles.toml")
     p.add_argument("--out", help="output directory (default: <scene name>-out)")
-    p.add_argument("--force", action="store_true", help="recompute even if DIR/summary.json "
-                   "holds this scene")
+    add_scene_options(p, force="recompute even if DIR/summary.json holds this scene",
+                      example="dem.n=500")
+    return p
+
+
+def add_scene_options(p: argparse.ArgumentParser, *, force: str, example: str) -> None:
+    """``--force``, ``--reduced`` and ``--set KEY=VALUE`` (shared by run and sweep)."""
+    p.add_argument("--force", action="store_true", help=force)
     p.add_argument("--reduced", action="store_true", help="apply the scene's [reduced] "
                    "overrides (small sizes)")
     p.add_argument("--set", dest="overrides", type=_override, action="append", default=[],
-                   metavar="KEY=VALUE", help="override a scene key, e.g. --set dem.n=500 "
+                   metavar="KEY=VALUE", help=f"override a scene key, e.g. --set {example} "
                    "(VALUE in TOML syntax; repeatable)")
-    return p
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -27,7 +27,7 @@ is allowed, e.g. ``solver.degree = 7: must be one of 1, 2, 3, 4``)::
                 ("anomalous" | "screened"), kappa_tilde_max
     [output]    figures (bool), field ("none" | "vtu" | "xdmf"), points (profile samples)
     [sweep]     pressure, seed, n: lists; the grid of DEM + fit tasks (``screenfem
-                sweep`` will run it on Dask; ``screenfem run`` runs it in sequence)
+                sweep`` runs it on Dask; ``screenfem run`` runs it in sequence)
     [reduced]   "dotted.key" = value overrides applied with ``reduced=True``
                 (the small size the tests and ``screenfem run --reduced`` use)
 

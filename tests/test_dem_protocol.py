@@ -169,3 +169,10 @@ def test_import_does_not_load_numba():
     code = ("import sys, screenfem, screenfem.dem; "
             "assert 'numba' not in sys.modules, 'numba imported'")
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_inflation_relax_must_be_a_bool():
+    from screenfem.dem import ProtocolParams
+
+    with pytest.raises(ValueError, match="inflation_relax"):
+        ProtocolParams(inflation_relax=1)

@@ -22,19 +22,12 @@ GEOMETRIES = {
 }
 
 
-# Open problem (issue 4): on the two-mode perturbed container P3/P4 converge at
-# 3.6/4.55 (measured down to h = 0.025/0.05), not 4/5, although the same spline
-# mesher gives 4.0–4.1 for eps = 0 and an offset grain; cause not yet found.
-_PERTURBED_HIGH = pytest.mark.xfail(reason="P3/P4 rate 3.6/4.55 on the perturbed container",
-                                    strict=True)
-
-
 @pytest.mark.parametrize("name", sorted(GEOMETRIES))
 @pytest.mark.parametrize(
     "degree", [1, 2, pytest.param(3, id="3"), pytest.param(4, id="4")])
-def test_manufactured_rates_on_every_geometry(name, degree, request):
-    if name == "perturbed" and degree >= 3:
-        request.applymarker(_PERTURBED_HIGH)
+def test_manufactured_rates_on_every_geometry(name, degree):
+    # the two-mode perturbed container needs the quartic lift's polynomial
+    # continuation of the edge move (meshing._lift_quartic): 3.6/4.55 without
     geom = GEOMETRIES[name]
     # μ = 2 lies below the first eigenvalue of every domain here: a resonance
     # would test the spectrum's position, not the discretisation.

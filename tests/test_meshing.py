@@ -57,3 +57,30 @@ def test_import_is_light():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert out.returncode == 0, out.stdout + out.stderr
+
+
+def test_quartic_lift_keeps_interpolation_optimal_where_curvature_varies():
+    """P3 nodal interpolation on the 15-node lift of a two-mode perturbed container: O(h⁴).
+
+    The change of curvature along a boundary edge gives its move onto the exact
+    curve an O(h³) cubic part; continued into the triangle by anything but a
+    cubic it leaves the map's 4th derivatives O(h³) and the rate falls to ~3.6.
+    """
+    import skfem
+
+    from screenfem.forms import scalar_basis
+
+    geom = sf.PerturbedAnnulus(0.1, 1.0, modes=((3, 0.1, 0.0), (5, 0.03, 1.0)), offset=(0.1, 0.05))
+
+    def field(x):
+        return np.sin(2 * x[0]) * np.cos(3 * x[1])
+
+    hs, errs = (0.2, 0.1, 0.05), []
+    for h in hs:
+        m = sf.mesh_geometry(geom, h, order=4)
+        b = scalar_basis(m, 3)
+        bq = skfem.CellBasis(m, b.elem, intorder=14)
+        diff = np.asarray(bq.interpolate(field(b.doflocs))) - field(np.asarray(bq.global_coordinates()))
+        errs.append(np.sqrt(np.sum(diff**2 * bq.dx)))
+    rate = np.polyfit(np.log(hs), np.log(errs), 1)[0]
+    assert rate > 3.85, (rate, errs)

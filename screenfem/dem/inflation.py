@@ -73,10 +73,13 @@ def inflate_center(compressed: CompressionResult, d0: float | None = None, *,
             r = radii.copy()
             r[k] = r_from + (r_to - r_from) * (st.get("inc", 0) + 1) / inc
             system.set_radii(r)
-            # viscous drag with a decay time of ramp_drag_steps steps
-            system.run(params.ramp_steps, drag=1.0 / (params.ramp_drag_steps * system.dt))
+            if params.inflation_relax:
+                drv.relax(stage)
+            else:
+                # viscous drag with a decay time of ramp_drag_steps steps
+                system.run(params.ramp_steps, drag=1.0 / (params.ramp_drag_steps * system.dt))
+                st["md_steps"] = st.get("md_steps", 0) + params.ramp_steps
             st["inc"] = st.get("inc", 0) + 1
-            st["md_steps"] = st.get("md_steps", 0) + params.ramp_steps
             drv.progress.update(stage, None, params.pressure, 0.0, st["fire_steps"])
             drv.maybe_save()
         st["ramped"] = True

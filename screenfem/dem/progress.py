@@ -25,15 +25,22 @@ class Progress:
         self._last = 0.0
         self._t0 = time.monotonic()
 
+    def _due(self, force_draw: bool) -> bool:
+        """True (and the clock reset) if enabled and a redraw is due."""
+        if not self.enabled:
+            return False
+        now = time.monotonic()
+        if not force_draw and now - self._last < self.interval:
+            return False
+        self._last = now
+        return True
+
     def update(self, stage: str, pressure: float | None, target: float, residual: float,
                steps: int, force_draw: bool = False) -> None:
         """Redraw the line (at most every ``interval`` s unless ``force_draw``)."""
-        if not self.enabled:
+        if not self._due(force_draw):
             return
-        now = time.monotonic()
-        if not force_draw and now - self._last < self.interval:
-            return
-        self._last = now
+        now = self._last
         p = "   n/a   " if pressure is None else f"{pressure:9.3e}"
         frac = 0.0 if pressure is None or target <= 0 else min(pressure / target, 9.99)
         bar = "#" * int(min(frac, 1.0) * 20)

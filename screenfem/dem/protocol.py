@@ -82,6 +82,10 @@ class ProtocolParams:
         applied at once (or in 100 steps of undamped-enough MD) its work, more
         than the whole packing's elastic energy, fluidised and unjammed 1000-
         and 16000-disk packings.
+    inflation_relax
+        Relax every increment to the force tolerance with FIRE instead of
+        ``ramp_steps`` of damped MD (quasi-static in the strict sense, and
+        slower); the final FIRE relaxation follows either way.
     law, fire, numerics
         Contact law, FIRE and numerical parameters; ``numerics.dt=None`` is
         resolved to :meth:`ContactLaw.stable_timestep` for the largest
@@ -103,6 +107,7 @@ class ProtocolParams:
     inflation_increments: int = 1000
     ramp_steps: int = 20
     ramp_drag_steps: float = 50.0
+    inflation_relax: bool = False
     law: ContactLaw = ContactLaw()
     fire: FireParams = FireParams()
     numerics: Numerics = Numerics()
@@ -132,6 +137,8 @@ class ProtocolParams:
             bad("ramp_steps", "integer >= 0")
         if not self.ramp_drag_steps > 0:
             bad("ramp_drag_steps", "> 0 (steps)")
+        if not isinstance(self.inflation_relax, bool):
+            bad("inflation_relax", "True or False")
 
     def resolved(self, r_min: float) -> ProtocolParams:
         """Copy with ``numerics.dt`` set (unchanged if already set)."""

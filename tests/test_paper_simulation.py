@@ -1,0 +1,65 @@
+"""examples/paper_simulation.py at a size the tests can afford (the full grid is in README)."""
+
+import importlib.util
+import json
+import pathlib
+
+import numpy as np
+import pytest
+
+pytest.importorskip("numba")
+
+
+def _example():
+    path = pathlib.Path(__file__).parents[1] / "examples" / "paper_simulation.py"
+    spec = importlib.util.spec_from_file_location("paper_simulation", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_small_grid_records_resumes_and_plots(tmp_path, monkeypatch):
+    ps = _example()
+    tasks = [(2.25e-6, 120, 5, 0.1, "ramp"), (2.25e-6, 120, 5, 0.01, "oneshot"),
+             (2.25e-6, 120, 5, 0.01, "qs")]
+    recs = ps.run(tmp_path, tasks, bins=6)
+    assert len(recs) == 3
+    for rec, (p, _n, _seed, d0f, _prot) in zip(recs, tasks, strict=True):
+        assert abs(rec["pressure_before"] / p - 1) <= 0.02     # the protocol's tolerance
+        assert rec["d0"] == pytest.approx(d0f * rec["r_in"])
+        assert rec["fit"]["model"] in {"elastic", "anomalous"}
+        assert (tmp_path / "tasks" / f"{rec['key']}.json").exists()
+    # one packing compressed once, shared by the three inflations
+    assert len(list((tmp_path / "packings").glob("*.npz"))) == 1
+    # d0 = 0.01 r_in applied at once or in 50 relaxed increments: same packing,
+    # different paths; both must be equilibria with the inflated radius
+    assert recs[1]["fire_steps"] > 0 and recs[2]["fire_steps"] > recs[1]["fire_steps"]
+
+    # resume: finished tasks are read back, never recomputed
+    def boom(*a, **k):
+        raise AssertionError("a finished task was recomputed")
+
+    monkeypatch.setattr(ps, "run_task", boom)
+    again = ps.run(tmp_path, tasks, bins=6)
+    assert [r["key"] for r in again] == [r["key"] for r in recs]
+
+    rows = ps.table(recs)
+    assert {r["protocol"] for r in rows} == {"ramp", "oneshot", "qs"}
+    assert all(0.0 <= r["fraction_anomalous"] <= 1.0 for r in rows)
+    ps.figures(tmp_path, recs)
+    assert (tmp_path / "paper_simulation.png").stat().st_size > 0
+    z = np.load(tmp_path / "tasks" / f"{recs[0]['key']}.npz")
+    assert z["before"].shape == (120, 2)
+    json.dumps(rows)  # the summary is JSON-ready
+
+
+def test_significantly_negative_uses_the_standard_error():
+    ps = _example()
+
+    class P:
+        d = np.array([1.0, -0.1, 0.0])
+        d_err = np.array([0.1, 0.04, np.nan])
+
+    assert ps.significantly_negative(P)           # -0.1 + 2*0.04 < 0
+    P.d_err = np.array([0.1, 0.06, np.nan])
+    assert not ps.significantly_negative(P)       # -0.1 + 2*0.06 > 0
