@@ -161,8 +161,18 @@ def test_paper_protocol_records_method():
     paper = ProtocolParams(pressure=1.02e-5, method=CompressionMethod.PAPER, max_cycles=400)
     res = compress(fast.packing, paper)
     assert res.method is CompressionMethod.PAPER
-    assert res.pressure >= 1.02e-5 * (1 - paper.pressure_tol)
+    assert abs(res.pressure / 1.02e-5 - 1) <= paper.pressure_tol
     assert res.iterations >= 1
+
+
+def test_paper_protocol_lands_within_tolerance_after_overshooting():
+    # a coarse factor: one step overshoots the target by far more than 2 %
+    fast = compress(random_packing(60, seed=SEED), ProtocolParams(pressure=1e-5))
+    paper = ProtocolParams(pressure=1.05e-5, method=CompressionMethod.PAPER, paper_factor=1.001,
+                           max_cycles=50)
+    res = compress(fast.packing, paper)
+    assert abs(res.pressure / 1.05e-5 - 1) <= paper.pressure_tol
+    assert res.relaxation.converged
 
 
 def test_import_does_not_load_numba():

@@ -36,7 +36,10 @@ class CompressionMethod(enum.Enum):
     above.
     ``PAPER``: inflate every disk by ``paper_factor`` (1.00004), relax to the
     force tolerance, repeat until P̃ reaches the target (very slow below
-    jamming; P̃ can overshoot by one inflation step).
+    jamming).  One step adds 4e-5 to every overlap ratio, about the mean
+    overlap itself at P̃ = 2e-7, so the step that crosses the target can
+    overshoot it by ~100 %; P̃ is then brought within ``pressure_tol`` by the
+    same small Hertz-law radius corrections as ``HERTZ_SCALING`` (from above).
     """
 
     HERTZ_SCALING = "hertz-scaling"
@@ -305,7 +308,9 @@ def compress(packing: Packing, params: ProtocolParams = ProtocolParams(), *,
                 res = drv.relax("paper")
                 p = drv.pressure()
                 st["p"] = p
-                if p >= target * (1.0 - tol):
+                if p > target * (1.0 + tol):
+                    st["stage"] = "barostat"  # overshot by the last step: land from above
+                elif p >= target * (1.0 - tol):
                     st["stage"] = "done"
                 elif st["iter"] >= params.max_cycles:
                     raise ConvergenceError(

@@ -1,0 +1,66 @@
+"""spectrum(): discrete eigenvalues of the 2D operator, and what a load excites near them."""
+
+import numpy as np
+import pytest
+
+import screenfem as sf
+
+LAM = 3.0
+MU = sf.mu_from_kappa_tilde(6.2, r_out=1.0, lam=LAM)
+RING = sf.Annulus(0.1, 1.0)
+PERTURBED = sf.PerturbedAnnulus(0.1, 1.0, modes=((2, 0.05, 0.0), (3, 0.05, 0.3)), offset=(0.05, 0.02))
+
+
+def test_radial_resonance_is_a_discrete_eigenvalue():
+    # the radial problem is singular at (1+λ) κ_n² with κ_n the Bessel resonances:
+    # the 2D operator must have an eigenvalue there (to discretisation accuracy)
+    mu_1 = (1 + LAM) * sf.bessel_resonances(0.1, 1.0, n=1)[0] ** 2
+    sp = sf.spectrum(RING, lam=LAM, near=mu_1 * 1.01, k=6, degree=3, h=0.1)
+    assert np.min(np.abs(sp.eigenvalues / mu_1 - 1)) < 1e-5, (sp.eigenvalues, mu_1)
+    assert np.all(np.diff(sp.eigenvalues) >= 0)
+    assert sp.modes.shape[1] == 6
+    # amplification μ_n/|μ − μ_n| of the nearest one
+    mu_n = sp.eigenvalues[np.argmin(np.abs(sp.eigenvalues - mu_1 * 1.01))]
+    assert sp.amplification(mu_1 * 1.01) == pytest.approx(abs(mu_n) / abs(mu_n - mu_1 * 1.01))
+
+
+def _nonradial(sol, center):
+    """Largest |d_θ| and |d_r − ⟨d_r⟩_θ| on three circles about the grain (units of d0)."""
+    th = np.linspace(0, 2 * np.pi, 64, endpoint=False)
+    out = 0.0
+    for rad in (0.3, 0.5, 0.7):
+        x = np.asarray(center)[:, None] + rad * np.stack([np.cos(th), np.sin(th)])
+        d = sol.displacement(x)
+        d_r = d[0] * np.cos(th) + d[1] * np.sin(th)
+        d_t = -d[0] * np.sin(th) + d[1] * np.cos(th)
+        out = max(out, np.abs(d_t).max(), np.abs(d_r - d_r.mean()).max())
+    return out
+
+
+@pytest.mark.filterwarnings("ignore::screenfem.NearResonanceWarning")
+def test_symmetric_load_is_blind_to_nonradial_modes_perturbed_geometry_is_not():
+    """Next to a non-radial eigenvalue μ_n the annulus response stays radial (it does
+    not grow as 1/|μ − μ_n|); in a perturbed container it is O(1) and grows like it."""
+    def content(geom, k):
+        sp = sf.spectrum(geom, lam=LAM, near=MU, k=k, degree=3, h=0.1)
+        rows = []
+        for mu_n in sp.eigenvalues:
+            rows.append([_nonradial(sf.solve(geom, lam=LAM, mu=mu_n * (1 - gap), degree=3, h=0.1,
+                                             check_resonance=False), geom.inner_center)
+                         for gap in (1e-2, 1e-3)])
+        return np.array(rows)
+
+    ring = content(RING, 2)      # the double non-radial eigenvalue 8 % below MU
+    assert np.all(ring < 1e-3), ring
+    assert np.all(ring[:, 1] < 2 * ring[:, 0]), ring
+    pert = content(PERTURBED, 4)
+    assert pert[:, 0].max() > 0.1, pert
+    growth = pert[:, 1] / pert[:, 0]
+    assert growth.max() > 5, pert   # ~10 = the ratio of the two distances
+
+
+def test_spectrum_validation():
+    with pytest.raises(ValueError, match="k must be"):
+        sf.spectrum(RING, lam=LAM, near=MU, k=0, h=0.2)
+    with pytest.raises(ValueError, match="lam"):
+        sf.spectrum(RING, lam=-1.0, near=MU, h=0.2)
