@@ -28,6 +28,7 @@ from .fit_shells import ShellFit, fit_kappa_shells
 from .geometry import Annulus, Domain, EllipticAnnulus, OutlineDomain, PerturbedAnnulus
 from .inflation_io import InflationData, inflation_from_dumps, write_inflation_dumps
 from .lammps_io import read_dump, read_dumps, write_dump, write_extxyz
+from .manufactured import ManufacturedField
 from .meshing import mesh_geometry
 from .odd import (
     OddRadialField,
@@ -71,6 +72,7 @@ __all__ = [
     "lam_from_poisson",
     "LamMuFit",
     "load_scene",
+    "ManufacturedField",
     "mesh_geometry",
     "Method",
     "Model",

@@ -4,22 +4,25 @@ import numpy as np
 import pytest
 
 import screenfem as sf
-from test_solve import Manufactured, _rate  # noqa: I001  (tests dir is on sys.path)
+from test_solve import _rate  # noqa: I001  (tests dir is on sys.path)
 
 MU = sf.mu_from_kappa_tilde(6.2, r_out=1.0, lam=3.0)
 
 
-def _wavy_outline(n=64):
-    t = 2 * np.pi * np.arange(n) / n
-    r = 1 + 0.08 * np.sin(4 * t) + 0.05 * np.cos(3 * t)
-    return np.stack([r * np.cos(t), r * np.sin(t)], axis=1)
+def _rates_example():
+    import importlib.util
+    import pathlib
+
+    path = pathlib.Path(__file__).parents[1] / "examples" / "geometry_rates.py"
+    spec = importlib.util.spec_from_file_location("geometry_rates", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
 
 
-GEOMETRIES = {
-    "perturbed": sf.PerturbedAnnulus(0.1, 1.0, modes=((3, 0.1, 0.0), (5, 0.03, 1.0)), offset=(0.1, 0.05)),
-    "ellipse": sf.EllipticAnnulus(0.1, 1.2, 0.8, offset=(0.2, 0.0)),
-    "outline": sf.Domain.from_outline(_wavy_outline(), 0.08, center=(-0.1, 0.1)),
-}
+# the geometries of examples/geometry_rates.py (its table is in README) but the annulus,
+# which tests/test_solve.py covers
+GEOMETRIES = {k: v for k, v in _rates_example().GEOMETRIES.items() if k != "annulus"}
 
 
 @pytest.mark.parametrize("name", sorted(GEOMETRIES))
@@ -31,7 +34,7 @@ def test_manufactured_rates_on_every_geometry(name, degree):
     geom = GEOMETRIES[name]
     # μ = 2 lies below the first eigenvalue of every domain here: a resonance
     # would test the spectrum's position, not the discretisation.
-    ms = Manufactured(3.0, 2.0)
+    ms = sf.ManufacturedField(3.0, 2.0)
     hs = (0.2, 0.1, 0.05) if degree < 4 else (0.3, 0.2, 0.1)
     errs = []
     for h in hs:
@@ -91,7 +94,8 @@ def test_constant_mu_field_equals_constant_mu():
         (lambda: sf.Domain.from_outline(
             np.array([[0, 0], [2, 0], [2, 2], [1, 2], [1, -1], [0.5, -1], [0.5, 1], [0, 1]]) - 1,
             0.05), "intersects itself"),
-        (lambda: sf.Domain.from_outline(_wavy_outline(), 0.08, center=(2.0, 0.0)), "not strictly inside"),
+        (lambda: sf.Domain.from_outline(_rates_example().wavy_outline(), 0.08, center=(2.0, 0.0)),
+         "not strictly inside"),
         (lambda: sf.Annulus(1.0, 0.5), "r_out"),
     ],
 )

@@ -69,33 +69,7 @@ def test_azimuthal_component_vanishes():
         assert np.max(np.abs(d_theta)) < 1e-2 * np.max(np.abs(d_r)) + 1e-4
 
 
-class Manufactured:
-    """d = (sin 2x cos 3y, cos x sin 2y): non-radial, div d ≠ 0, curl d ≠ 0."""
-
-    def __init__(self, lam, mu):
-        self.lam, self.mu = lam, mu
-
-    def value(self, x):
-        X, Y = x
-        return np.stack([np.sin(2 * X) * np.cos(3 * Y), np.cos(X) * np.sin(2 * Y)])
-
-    def grad(self, x):
-        X, Y = x
-        return np.stack([
-            np.stack([2 * np.cos(2 * X) * np.cos(3 * Y), -3 * np.sin(2 * X) * np.sin(3 * Y)]),
-            np.stack([-np.sin(X) * np.sin(2 * Y), 2 * np.cos(X) * np.cos(2 * Y)]),
-        ])
-
-    def force(self, x):
-        """f = −(Δd + λ∇(∇·d) + μd)."""
-        X, Y = x
-        d = self.value(x)
-        grad_div = np.stack([
-            -4 * np.sin(2 * X) * np.cos(3 * Y) - 2 * np.sin(X) * np.cos(2 * Y),
-            -6 * np.cos(2 * X) * np.sin(3 * Y) - 4 * np.cos(X) * np.sin(2 * Y),
-        ])
-        lap = np.stack([-13 * d[0], -5 * d[1]])
-        return -(lap + self.lam * grad_div + self.mu * d)
+Manufactured = sf.ManufacturedField  # the tests' name for it
 
 
 @pytest.mark.parametrize(("degree", "hs"), [(1, (0.2, 0.1, 0.05)), (2, (0.2, 0.1, 0.05)),
