@@ -4,25 +4,15 @@ import numpy as np
 import pytest
 
 import screenfem as sf
-from test_solve import _rate  # noqa: I001  (tests dir is on sys.path)
+from examples_loader import load_example  # noqa: I001  (tests dir is on sys.path)
+from test_solve import _rate
 
 MU = sf.mu_from_kappa_tilde(6.2, r_out=1.0, lam=3.0)
 
 
-def _rates_example():
-    import importlib.util
-    import pathlib
-
-    path = pathlib.Path(__file__).parents[1] / "examples" / "geometry_rates.py"
-    spec = importlib.util.spec_from_file_location("geometry_rates", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
 # the geometries of examples/geometry_rates.py (its table is in README) but the annulus,
 # which tests/test_solve.py covers
-GEOMETRIES = {k: v for k, v in _rates_example().GEOMETRIES.items() if k != "annulus"}
+GEOMETRIES = {k: v for k, v in load_example("geometry_rates").GEOMETRIES.items() if k != "annulus"}
 
 
 @pytest.mark.parametrize("name", sorted(GEOMETRIES))
@@ -94,7 +84,8 @@ def test_constant_mu_field_equals_constant_mu():
         (lambda: sf.Domain.from_outline(
             np.array([[0, 0], [2, 0], [2, 2], [1, 2], [1, -1], [0.5, -1], [0.5, 1], [0, 1]]) - 1,
             0.05), "intersects itself"),
-        (lambda: sf.Domain.from_outline(_rates_example().wavy_outline(), 0.08, center=(2.0, 0.0)),
+        (lambda: sf.Domain.from_outline(load_example("geometry_rates").wavy_outline(), 0.08,
+                                        center=(2.0, 0.0)),
          "not strictly inside"),
         (lambda: sf.Annulus(1.0, 0.5), "r_out"),
     ],

@@ -1,25 +1,16 @@
 """examples/paper_simulation.py at a size the tests can afford (the full grid is in README)."""
 
-import importlib.util
 import json
-import pathlib
 
 import numpy as np
 import pytest
+from examples_loader import load_example  # noqa: I001  (tests dir is on sys.path)
 
 pytest.importorskip("numba")
 
 
-def _example():
-    path = pathlib.Path(__file__).parents[1] / "examples" / "paper_simulation.py"
-    spec = importlib.util.spec_from_file_location("paper_simulation", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
 def test_small_grid_records_resumes_and_plots(tmp_path, monkeypatch):
-    ps = _example()
+    ps = load_example("paper_simulation")
     tasks = [(2.25e-6, 120, 5, 0.1, "ramp"), (2.25e-6, 120, 5, 0.01, "oneshot"),
              (2.25e-6, 120, 5, 0.01, "qs")]
     recs = ps.run(tmp_path, tasks, bins=6)
@@ -54,7 +45,7 @@ def test_small_grid_records_resumes_and_plots(tmp_path, monkeypatch):
 
 
 def test_significantly_negative_uses_the_standard_error():
-    ps = _example()
+    ps = load_example("paper_simulation")
 
     class P:
         d = np.array([1.0, -0.1, 0.0])

@@ -324,13 +324,9 @@ def test_bad_input(kwargs, match):
 
 def test_benchmark_example_runs():
     """examples/bench_radial.py imports without side effects; one row meets its target."""
-    import importlib.util
-    import pathlib
+    from examples_loader import load_example
 
-    path = pathlib.Path(__file__).parents[1] / "examples" / "bench_radial.py"
-    spec = importlib.util.spec_from_file_location("bench_radial", path)
-    bench = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(bench)
+    bench = load_example("bench_radial")
     row = bench.run_case(50.0, 1e-3, False, 0.0, repeats=1)
     assert row["error"] <= 1e-12
     assert row["n"] > 0
