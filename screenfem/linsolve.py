@@ -6,6 +6,7 @@ the fallback. A factorisation is kept and reused for every right-hand side
 (inverse iteration for the resonance estimate, sweeps at fixed (λ, μ)).
 """
 
+import weakref
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -51,21 +52,45 @@ class Factorization:
         return self._solve(np.asarray(b, dtype=float))
 
 
-def _pardiso(K):
+def _pardiso(K, symmetric: bool):
     import os
 
     import pypardiso
 
-    solver = pypardiso.PyPardisoSolver()  # MKL defaults: METIS ordering, pivot perturbation
+    # symmetric indefinite (mtype -2: Bunch–Kaufman, upper triangle only) when it
+    # is: factor memory 763 → 398 MB and factorisation 2.6 → 1.4 s measured at
+    # 2.2e5 DOFs against the general real mode 11 (METIS, scaling, matching)
+    solver = pypardiso.PyPardisoSolver(mtype=-2 if symmetric else 11)
     # Each new PyPardisoSolver globs the whole environment for mkl_rt (~0.2 s
     # measured, more than a small solve): remember the library it found.
     os.environ.setdefault("PYPARDISO_MKL_RT", solver.libmkl._name)
-    K = sp.csr_matrix(K)
-    K.sort_indices()
-    solver.factorize(K)
+    A = sp.triu(K, format="csr") if symmetric else sp.csr_matrix(K)
+    A.sort_indices()
+    if symmetric:
+        for i, v in ((1, 1), (2, 2), (10, 8), (11, 0), (13, 0), (21, 1)):
+            solver.set_iparm(i, v)  # own settings; METIS; 1e-8 pivot perturbation
+    solver.factorize(A)
     # iparm(15): peak of the analysis; iparm(16) + iparm(17): factor + solve (KiB)
     kib = max(solver.get_iparm(15), solver.get_iparm(16) + solver.get_iparm(17))
-    return (lambda b: solver.solve(K, b)), 1024 * int(kib)
+
+    def solve(b):
+        # phase 33 on the stored factors; pypardiso's own solve() would hash all of
+        # A's arrays first to check that it is the factorised matrix (0.4 s at 2e7 nnz)
+        solver.set_phase(33)
+        return solver._call_pardiso(A, np.asfortranarray(b))
+
+    return solve, 1024 * int(kib), (solver.free_memory, True)
+
+
+def _superlu(K, symmetric: bool):
+    lu = spla.splu(sp.csc_matrix(K), permc_spec="COLAMD")
+    nbytes = (lu.L.nnz + lu.U.nnz) * 12  # float64 value + int32 index per entry
+    return lu.solve, nbytes, None
+
+
+def _is_symmetric(K) -> bool:
+    D = (K - K.T).tocsr()
+    return D.nnz == 0 or float(abs(D).max()) <= 1e-14 * float(abs(K).max())
 
 
 def _superlu(K):
@@ -74,11 +99,21 @@ def _superlu(K):
     return lu.solve, nbytes
 
 
-def factorize(K, *, backend: str | None = None) -> Factorization:
-    """Factorise ``K`` with the given backend (default: the fastest available)."""
+def factorize(K, *, backend: str | None = None, symmetric: bool | None = None) -> Factorization:
+    """Factorise ``K`` with the given backend (default: the fastest available).
+
+    ``symmetric`` (default: tested) lets PARDISO use its symmetric indefinite
+    mode. The solver's memory is released when the factorisation is collected
+    (pypardiso itself never frees MKL's: ~1 GB per solve leaked at 3e5 DOFs).
+    """
     name = backend or available_backends()[0]
     makers = {"pardiso": _pardiso, "superlu": _superlu}
     if name not in makers or name not in available_backends():
         raise ValueError(f"backend must be one of {available_backends()}, got {name!r}")
-    solve, nbytes = makers[name](K)
-    return Factorization(name, K.shape, solve, nbytes)
+    if symmetric is None:
+        symmetric = _is_symmetric(K)
+    solve, nbytes, release = makers[name](K, bool(symmetric))
+    fac = Factorization(name, K.shape, solve, nbytes)
+    if release is not None:
+        weakref.finalize(fac, *release)
+    return fac

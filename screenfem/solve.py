@@ -264,7 +264,7 @@ def _solve_fixed(geometry, spec, degree, *, lam, mu, mu_odd, d0, body_force, inn
     free = np.setdiff1d(np.arange(K.shape[0]), fixed)
     Kii = K[free][:, free]
     rhs = F[free] - K[free][:, fixed] @ u[fixed]
-    lu = factorize(Kii, backend=backend)
+    lu = factorize(Kii, backend=backend, symmetric=(mu_odd == 0.0))
     ui = lu.solve(rhs)
     res = np.linalg.norm(Kii @ ui - rhs)
     scale = max(np.linalg.norm(rhs), np.finfo(float).tiny)
@@ -322,9 +322,17 @@ def _default_layer(geometry, mu, lam) -> float:
 
 def _degree_for(tol: float, kappa_tilde: float) -> int:
     """Degree for a tolerance: higher degree wins once the error target is small
-    (work-precision measured here), and pollution at large κ̃ favours k ≥ 3."""
+    (work-precision measured here), and pollution at large κ̃ favours P4 (the
+    pollution term grows like κ(κh)^(2k)): at κ̃ = 50, tol = 1e-3, P3 needed
+    313 k DOFs."""
     k = 2 if tol >= 1e-3 else 3 if tol >= 1e-6 else 4
-    return max(k, 3) if kappa_tilde > 30 else k
+    return 4 if kappa_tilde > 30 else k
+
+
+def _elements_per_wavelength(k: int) -> float:
+    """First-guess resolution: 2k + 2 elements per wavelength up to P3, 5 for P4
+    (10 would put ~3.5e6 DOFs on the κ̃ = 100 annulus before any estimate)."""
+    return 2 * k + 2 if k < 4 else 5
 
 
 #: Refinement steps tried by ``solve(..., tol=)`` before giving up.
@@ -337,9 +345,10 @@ def _solve_to_tol(geometry, tol, degree, h, grading, layer, kw) -> Solution:
     kappa = 0.0 if callable(mu) else math.sqrt(abs(check_finite("mu", mu)) / (1.0 + lam))
     k = _degree_for(tol, kappa * size) if degree is None else degree
     if h is None:
-        # about 2k + 2 elements per wavelength 2π/κ to start, never coarser than
-        # size/6: the 2h comparison mesh must already be in the asymptotic range
-        h = min(size / 6, 2 * math.pi / kappa / (2 * k + 2)) if (kappa and mu > 0) else size / 6
+        # a few elements per wavelength 2π/κ to start, never coarser than size/6:
+        # the 2h comparison mesh must already be in the asymptotic range
+        h = (min(size / 6, 2 * math.pi / kappa / _elements_per_wavelength(k))
+             if (kappa and mu > 0) else size / 6)
     history = []
     for _ in range(MAX_REFINEMENTS):
         # Resonance warnings of the trial meshes are not the user's concern;

@@ -25,6 +25,7 @@ SLOW = [
                             "the 2h mesh is pre-asymptotic at the 1e-4 grain")),   # tiny grain
     (0.1, 1e3, True, 1e-3),     # κ̃ = 1e3: layer of width 1e-3 r_out
     (0.1, 25.0, False, 1e-3),   # pollution regime
+    (0.1, 100.0, False, 1e-3),  # the largest κ̃: P4, ~9e5 DOFs
 ]
 
 
