@@ -47,6 +47,8 @@ PROTOCOLS = {
     "qs": {"inflation_increments": 50, "inflation_relax": True},
 }
 HIGH, LOW = 2.25e-6, 2e-7
+#: P after / P before inflation below which the packing counts as unjammed
+JAMMED = 0.1
 
 
 def grid(small: bool):
@@ -170,36 +172,58 @@ def table(records: list[dict]) -> list[dict]:
             if anom else None,
             "fraction_negative_region": float(np.mean([r["negative_region"] for r in recs])),
             "pressure_ratio_median": float(np.median([r["pressure_ratio"] for r in recs])),
+            "fraction_jammed_after": float(np.mean([r["pressure_ratio"] >= JAMMED for r in recs])),
         })
     return rows
 
 
 def print_table(rows: list[dict]) -> None:
     print(f"{'P~':>8} {'N':>6} {'d0/r_in':>7} {'protocol':>8} {'real.':>5} {'anom.':>5} "
-          f"{'kappa~ (mean+-sd)':>18} {'neg.':>5} {'P_after/P_before':>16}")
+          f"{'kappa~ (mean+-sd)':>18} {'neg.':>5} {'P_after/P_before':>16} {'jammed':>6}")
     for r in rows:
         kt = "-" if r["kappa_tilde_mean"] is None else f"{r['kappa_tilde_mean']:.2f}"
         if r["kappa_tilde_sd"] is not None:
             kt += f" +- {r['kappa_tilde_sd']:.2f}"
         print(f"{r['pressure']:8.3g} {r['n']:6d} {r['d0_fraction']:7g} {r['protocol']:>8} "
               f"{r['realizations']:5d} {r['fraction_anomalous']:5.2f} {kt:>18} "
-              f"{r['fraction_negative_region']:5.2f} {r['pressure_ratio_median']:16.3g}")
+              f"{r['fraction_negative_region']:5.2f} {r['pressure_ratio_median']:16.3g} "
+              f"{r['fraction_jammed_after']:6.2f}")
+
+
+def _main_cases(records: list[dict], d0_fraction: float | None) -> dict:
+    """Per pressure: the largest N, first seed, ``ramp`` record at ``d0_fraction``
+    (None: the smallest d0 run at that pressure)."""
+    main = {}
+    for rec in records:
+        if rec["protocol"] != "ramp":
+            continue
+        p = rec["pressure_target"]
+        d0s = [r["d0_fraction"] for r in records if r["pressure_target"] == p]
+        if rec["d0_fraction"] != (min(d0s) if d0_fraction is None else d0_fraction):
+            continue
+        if p not in main or (rec["n"], -rec["seed"]) > (main[p]["n"], -main[p]["seed"]):
+            main[p] = rec
+    return main
 
 
 def figures(out: Path, records: list[dict]) -> None:
-    """Fig. 3 (density plots and profiles with both fits) and the protocol/N summary."""
+    """Fig. 3 (density plots and profiles with both fits) for the paper's d0 = 10 %
+    and for the smallest d0, and the protocol/N summary."""
     import matplotlib
 
     matplotlib.use("Agg")
+
+    for d0f, name in ((0.1, "paper_simulation.png"), (None, "paper_simulation_small_d0.png")):
+        main = _main_cases(records, d0f)
+        if main:
+            _fig3(out, main, out / name)
+    _fig_protocols(out, records)
+
+
+def _fig3(out: Path, main: dict, path: Path) -> None:
     import matplotlib.pyplot as plt
     from matplotlib.colors import LogNorm
 
-    main = {}
-    for rec in records:  # the paper's case: largest N, first seed, d0 = 10 %, ramp
-        if rec["d0_fraction"] == 0.1 and rec["protocol"] == "ramp":
-            k = rec["pressure_target"]
-            if k not in main or (rec["n"], -rec["seed"]) > (main[k]["n"], -main[k]["seed"]):
-                main[k] = rec
     fig, axes = plt.subplots(2, len(main), figsize=(5.5 * len(main), 10), squeeze=False)
     for col, p in enumerate(sorted(main, reverse=True)):
         rec = main[p]
@@ -211,7 +235,8 @@ def figures(out: Path, records: list[dict]) -> None:
                         s=(72 * 2 * z["radii"][keep] * 4 / np.sqrt(rec["n"])) ** 2 / 4,
                         norm=LogNorm(1e-4, 1), cmap="magma", linewidths=0)
         ax.set_aspect("equal")
-        ax.set_title(f"P~ = {p:.3g}, N = {rec['n']}: |d|/d0")
+        ax.set_title(f"P~ = {p:.3g}, N = {rec['n']}, d0 = {rec['d0_fraction']:g} r_in: |d|/d0\n"
+                     f"P after/before inflation = {rec['pressure_ratio']:.2g}", fontsize=9)
         fig.colorbar(sc, ax=ax, shrink=0.8)
         ax = axes[1, col]
         pr = rec["profile"]
@@ -232,8 +257,12 @@ def figures(out: Path, records: list[dict]) -> None:
         ax.set_ylabel("d_r / d0")
         ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(out / "paper_simulation.png", dpi=110)
+    fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def _fig_protocols(out: Path, records: list[dict]) -> None:
+    import matplotlib.pyplot as plt
 
     low = [r for r in records if r["pressure_target"] == LOW]
     if not low:
@@ -280,7 +309,8 @@ def main(argv=None) -> int:
     atomic_write_text(args.out / "summary.json", json.dumps({"rows": rows, "tasks": [
         {k: v for k, v in r.items() if k != "profile"} for r in recs]}, indent=1))
     figures(args.out, recs)
-    print(f"wrote {args.out / 'summary.json'}, paper_simulation.png, paper_simulation_protocols.png")
+    print(f"wrote {args.out / 'summary.json'}, paper_simulation.png, paper_simulation_small_d0.png, "
+          f"paper_simulation_protocols.png")
     return 0
 
 
