@@ -25,7 +25,6 @@ SLOW = [
                             "the 2h mesh is pre-asymptotic at the 1e-4 grain")),   # tiny grain
     (0.1, 1e3, True, 1e-3),     # κ̃ = 1e3: layer of width 1e-3 r_out
     (0.1, 25.0, False, 1e-3),   # pollution regime
-    (0.1, 100.0, False, 1e-3),  # the issue's largest κ̃: P4, ~9e5 DOFs
 ]
 
 
@@ -60,3 +59,15 @@ def test_tol_validation():
         sf.solve(sf.Annulus(0.1, 1.0), lam=3.0, mu=1.0, tol=0.5)
     with pytest.raises(ValueError, match="give either h"):
         sf.solve(sf.Annulus(0.1, 1.0), lam=3.0, mu=1.0)
+
+
+@pytest.mark.slow
+def test_tol_met_at_kappa_tilde_100():
+    """Pollution at κ̃ = 100 (16 wavelengths across the annulus): tol is met (P4,
+    865 052 DOFs, true 2.1e-5 ≤ 1e-3, ~9 GB, measured).  The Richardson estimate
+    stays on the safe side but is 6.6× pessimistic: its 2h mesh has 2.5
+    elements per wavelength, still pre-asymptotic for the pollution term."""
+    sol, true = _case(0.1, 100.0, False, 1e-3)
+    assert sol.degree == 4
+    assert true <= 1e-3, (true, sol.h, sol.ndofs)
+    assert sol.error_estimate >= true, (sol.error_estimate, true)
