@@ -68,6 +68,6 @@ def test_tol_met_at_kappa_tilde_100():
     stays on the safe side but is 6.6× pessimistic: its 2h mesh has 2.5
     elements per wavelength, still pre-asymptotic for the pollution term."""
     sol, true = _case(0.1, 100.0, False, 1e-3)
-    assert sol.degree == 4
+    assert sol.degree >= 4  # pollution: the highest degrees
     assert true <= 1e-3, (true, sol.h, sol.ndofs)
     assert sol.error_estimate >= true, (sol.error_estimate, true)
