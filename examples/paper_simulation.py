@@ -25,6 +25,7 @@ interrupted run resumes where it stopped.  Usage::
     python examples/paper_simulation.py --out paper-sim            # full grid (~1 h, 1 core)
     python examples/paper_simulation.py --out /tmp/ps --small      # minutes
     python examples/paper_simulation.py --out paper-sim --report   # tables/figures only
+    python examples/paper_simulation.py --out paper-sim --sizes "16000:2,3" --d0 0.001  # more
 """
 
 from __future__ import annotations
@@ -51,20 +52,38 @@ HIGH, LOW = 2.25e-6, 2e-7
 JAMMED = 0.1
 
 
-def grid(small: bool):
-    """The (pressure, n, seed, d0_fraction, protocol) tasks of a run."""
-    sizes = {300: (1, 2), 600: (1,)} if small else {2000: (1, 2, 3, 4), 4000: (1, 2, 3), 16000: (1,)}
-    qs_n = min(sizes)
+def grid(small: bool, sizes: dict | None = None, d0s=None):
+    """The (pressure, n, seed, d0_fraction, protocol) tasks of a run.
+
+    ``sizes`` (N → seeds) and ``d0s`` (d0 fractions) restrict or extend the
+    default grid (e.g. more realizations at one N).
+    """
+    default = {300: (1, 2), 600: (1,)} if small else {2000: (1, 2, 3, 4), 4000: (1, 2, 3), 16000: (1,)}
+    qs_n = min(default)
+    sizes = default if sizes is None else sizes
     tasks = []
     for p in (HIGH, LOW):
         for n, seeds in sizes.items():
             for seed in seeds:
-                tasks += [(p, n, seed, 0.1, "ramp"), (p, n, seed, 0.01, "ramp")]
+                tasks += [(p, n, seed, d0f, "ramp") for d0f in (0.1, 0.01, 0.001)]
                 if p == LOW:
-                    tasks += [(p, n, seed, 0.001, "ramp"), (p, n, seed, 0.1, "oneshot")]
+                    tasks.append((p, n, seed, 0.1, "oneshot"))
                     if n == qs_n and seed <= 2:
                         tasks.append((p, n, seed, 0.1, "qs"))
-    return tasks
+    return [t for t in tasks if d0s is None or t[3] in d0s]
+
+
+def _sizes(text: str) -> dict:
+    """``"16000:1,2,3;4000:1"`` → {16000: (1, 2, 3), 4000: (1,)}."""
+    try:
+        out = {}
+        for part in text.split(";"):
+            n, seeds = part.split(":")
+            out[int(n)] = tuple(int(x) for x in seeds.split(","))
+        return out
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"--sizes must look like 16000:1,2,3;4000:1, got {text!r}") from None
 
 
 def _key(p, n, seed, d0=None, protocol=None):
@@ -276,15 +295,17 @@ def _fig_protocols(out: Path, records: list[dict]) -> None:
         a1.semilogy(x, max(rec["pressure_ratio"], 1e-9), mk, color=f"C{list(styles).index(lab)}",
                     label=lab if lab not in a1.get_legend_handles_labels()[1] else None)
         if rec["fit"]["model"] == "anomalous":
-            a2.errorbar(x, rec["fit"]["kappa_tilde"], rec["fit"]["kappa_tilde_err"], fmt=mk,
-                        color=f"C{list(styles).index(lab)}")
+            c = f"C{list(styles).index(lab)}"
+            # hollow: the inflation unjammed the packing, the fit describes its collapse
+            a2.errorbar(x, rec["fit"]["kappa_tilde"], rec["fit"]["kappa_tilde_err"], fmt=mk, color=c,
+                        mfc=c if rec["pressure_ratio"] >= JAMMED else "none")
     for a in (a1, a2):
         a.set_xscale("log")
         a.set_xlabel("N")
     a1.set_ylabel("P after / P before inflation")
     a1.set_title(f"P~ = {LOW:g}")
     a1.legend(fontsize=8)
-    a2.set_ylabel("kappa~ (realizations classified anomalous)")
+    a2.set_ylabel("kappa~ (classified anomalous; hollow: unjammed)")
     fig.tight_layout()
     fig.savefig(out / "paper_simulation_protocols.png", dpi=110)
     plt.close(fig)
@@ -296,10 +317,12 @@ def main(argv=None) -> int:
     ap.add_argument("--small", action="store_true", help="N = 300/600 grid (minutes)")
     ap.add_argument("--report", action="store_true", help="only tables and figures from OUT")
     ap.add_argument("--bins", type=int, default=20, help="radial bins of the profile")
+    ap.add_argument("--sizes", type=_sizes, help="N:seeds;... instead of the default grid's")
+    ap.add_argument("--d0", type=float, nargs="+", help="only these d0 fractions of r_in")
     args = ap.parse_args(argv)
     if args.bins < 4:
         ap.error(f"--bins must be >= 4, got {args.bins}")
-    tasks = grid(args.small)
+    tasks = grid(args.small, args.sizes, args.d0)
     if args.report:
         recs = [json.loads(p.read_text()) for p in sorted((args.out / "tasks").glob("*.json"))]
     else:
