@@ -4,14 +4,18 @@ Runs the same dense bidisperse packing (:func:`screenfem.dem.bench.bench_configu
 with the same contact law in both codes: Hertz (k_n = 2e6) + viscoelastic damping
 + Mindlin tangential spring + Coulomb (μ = 0.5), a fixed circular granular wall,
 velocity Verlet of disks (LAMMPS ``fix nve/sphere disc``), one thread / one MPI rank.
-Prints a table of medians, the ratio, and a kinetic-energy check of a short run
-(identical physics), and writes ``bench_dem.json``.
+The codes run interleaved (each repeat runs every code in turn, so that other
+load on the machine hits them alike); screenfem runs with each of ``--threads``
+(1 = the serial, bit-for-bit reproducible kernel).  Prints a table of medians
+of wall-clock time, the ratio (also in process CPU time, less sensitive to
+other load), and a kinetic-energy check of a short run (identical physics),
+and writes ``bench_dem.json``.
 
 LAMMPS is optional: ``pip install "lammps[mpi]"`` and put the venv's ``lib/`` on
 ``LD_LIBRARY_PATH``.  Usage::
 
     python examples/bench_dem.py [--sizes 1000 4000 16000 64000] [--steps 1000]
-        [--repeats 3] [--json bench_dem.json] [--no-lammps] [--jammed]
+        [--repeats 3] [--threads 1 2] [--json bench_dem.json] [--no-lammps] [--jammed]
 """
 
 from __future__ import annotations
@@ -26,7 +30,7 @@ import time
 
 import numpy as np
 
-from screenfem.dem.bench import bench_configuration, bench_system, jammed_configuration, measure
+from screenfem.dem.bench import bench_configuration, bench_system, jammed_configuration
 from screenfem.dem.params import ContactLaw
 
 SIZES = (1000, 4000, 16000, 64000)
@@ -108,7 +112,7 @@ def lammps_kinetic(lmp, mass: np.ndarray) -> float:
 
 def lammps_measure(n: int, steps: int, repeats: int = 3, seed: int = 0, jammed: bool = False,
                    cache: str | None = None) -> dict:
-    """Median particle-steps/s of LAMMPS on the benchmark system."""
+    """Median particle-steps/s of LAMMPS alone on the benchmark system (see :func:`side_by_side`)."""
     lmp, _ = lammps_setup(n, seed, jammed=jammed, cache=cache)
     lmp.command("run 10")
     times = []
@@ -119,6 +123,62 @@ def lammps_measure(n: int, steps: int, repeats: int = 3, seed: int = 0, jammed: 
     lmp.close()
     t = statistics.median(times)
     return {"n": n, "steps": steps, "seconds_median": t, "particle_steps_per_s": n * steps / t}
+
+
+def _summary(n: int, steps: int, wall: list[float], cpu: list[float], **extra) -> dict:
+    t = statistics.median(wall)
+    return {"n": n, "steps": steps, "repeats": len(wall), "seconds": wall, "cpu_seconds": cpu,
+            "seconds_median": t, "particle_steps_per_s": n * steps / t,
+            "cpu_particle_steps_per_s": n * steps / statistics.median(cpu), **extra}
+
+
+def side_by_side(n: int, steps: int, repeats: int = 3, threads: tuple[int, ...] = (1,),
+                 use_lammps: bool = True, seed: int = 0, jammed: bool = False,
+                 cache: str | None = None) -> dict:
+    """screenfem (with each thread count) and LAMMPS on the same system, interleaved.
+
+    Every repeat runs ``steps`` MD steps in each code in turn, so that other
+    load on the machine hits all of them alike; medians of wall-clock time
+    (and of process CPU time) per code, and their ratios, are returned.
+    """
+    systems = {t: bench_system(n, seed, jammed=jammed, cache=cache, threads=t) for t in threads}
+    for s in systems.values():
+        s.run(10)  # compilation, lists
+    lmp = None
+    if use_lammps:
+        lmp, _ = lammps_setup(n, seed, jammed=jammed, cache=cache)
+        lmp.command("run 10")
+    wall = {t: [] for t in (*threads, "lammps")}
+    cpu = {t: [] for t in (*threads, "lammps")}
+
+    def timed(key, fn):
+        t0, c0 = time.perf_counter(), time.process_time()
+        fn()
+        wall[key].append(time.perf_counter() - t0)
+        cpu[key].append(time.process_time() - c0)
+
+    for _ in range(repeats):
+        for t, s in systems.items():
+            timed(t, lambda s=s: s.run(steps))
+        if lmp is not None:
+            timed("lammps", lambda: lmp.command(f"run {steps}"))
+    ours = {t: _summary(n, steps, wall[t], cpu[t], threads=t, rebuilds=int(systems[t].counters[2]),
+                        configuration="jammed" if jammed else "lattice")
+            for t in threads}
+    row = {"screenfem": ours[threads[0]], "screenfem_threads": {str(t): ours[t] for t in threads}}
+    if lmp is not None:
+        lmp.close()
+        row["lammps"] = _summary(n, steps, wall["lammps"], cpu["lammps"])
+        ref = row["lammps"]
+        row["ratio"] = ours[threads[0]]["particle_steps_per_s"] / ref["particle_steps_per_s"]
+        row["ratio_threads"] = {str(t): ours[t]["particle_steps_per_s"] / ref["particle_steps_per_s"]
+                                for t in threads}
+        row["ratio_cpu"] = (ours[threads[0]]["cpu_particle_steps_per_s"]
+                            / ref["cpu_particle_steps_per_s"])
+        # the median of the per-repeat ratios: robust against load drifting over the run
+        row["ratio_per_repeat_median"] = statistics.median(
+            b / a for a, b in zip(wall[threads[0]], wall["lammps"], strict=True))
+    return row
 
 
 def kinetic_check(n: int = 1000, steps: int = 200, seed: int = 0, jammed: bool = False,
@@ -145,6 +205,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--steps", type=int, default=1000,
                     help="MD steps per repeat (64000 disks use a quarter)")
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--threads", type=int, nargs="+", default=None,
+                    help="screenfem thread counts to run (default: 1, and 2 on a multi-core "
+                         "machine); the first is the one compared in 'ratio'")
     ap.add_argument("--json", default="bench_dem.json")
     ap.add_argument("--no-lammps", action="store_true")
     ap.add_argument("--jammed", action="store_true",
@@ -152,26 +215,27 @@ def main(argv: list[str] | None = None) -> int:
                          "the hot lattice; every listed pair is a contact")
     ap.add_argument("--cache", default=os.path.join(tempfile.gettempdir(), "screenfem_bench"))
     args = ap.parse_args(argv)
+    threads = tuple(args.threads or ([1, 2] if (os.cpu_count() or 1) >= 2 else [1]))
     use_lammps = not args.no_lammps and lammps_available()
     rows = []
     for n in args.sizes:
         steps = max(args.steps // 4, 10) if n >= 64000 else args.steps
-        row = {"screenfem": measure(n, steps, args.repeats, jammed=args.jammed,
-                                    cache=args.cache)}
-        if use_lammps:
-            row["lammps"] = lammps_measure(n, steps, args.repeats, jammed=args.jammed,
-                                           cache=args.cache)
-            row["ratio"] = (row["screenfem"]["particle_steps_per_s"]
-                            / row["lammps"]["particle_steps_per_s"])
+        row = side_by_side(n, steps, args.repeats, threads, use_lammps, jammed=args.jammed,
+                           cache=args.cache)
         rows.append(row)
         ours = row["screenfem"]["particle_steps_per_s"]
-        line = f"N={n:>6d} steps={steps:>5d}  screenfem {ours / 1e6:7.2f} M particle-steps/s"
+        line = (f"N={n:>6d} steps={steps:>5d}  screenfem {ours / 1e6:7.2f} M particle-steps/s"
+                f" ({threads[0]} thread{'s' if threads[0] > 1 else ''})")
+        for t in threads[1:]:
+            line += f"  {row['screenfem_threads'][str(t)]['particle_steps_per_s'] / 1e6:7.2f} M ({t})"
         if use_lammps:
             line += (f"  LAMMPS {row['lammps']['particle_steps_per_s'] / 1e6:6.2f} M"
-                     f"  ratio {row['ratio']:5.2f}x")
+                     f"  ratio {row['ratio']:5.2f}x (CPU time {row['ratio_cpu']:5.2f}x)")
         print(line, flush=True)
-    result = {"threads": 1, "rows": rows, "lammps": use_lammps,
-              "configuration": "jammed" if args.jammed else "lattice"}
+    result = {"threads": list(threads), "rows": rows, "lammps": use_lammps,
+              "configuration": "jammed" if args.jammed else "lattice",
+              "repeats": args.repeats, "cpu_count": os.cpu_count(),
+              "load_average": list(os.getloadavg()) if hasattr(os, "getloadavg") else None}
     if use_lammps:
         result["kinetic_check"] = kinetic_check(jammed=args.jammed, cache=args.cache)
         kc = result["kinetic_check"]

@@ -1,152 +1,648 @@
-"""Time to a given accuracy: screenfem against NGSolve, end to end, in one run.
+"""Time to 1e-6 and 1e-9 relative L2 error: screenfem against NGSolve, end to end, in one run.
 
-``python examples/bench_fem.py [--out bench_fem.json] [--scene ring|paper]``
+``python examples/bench_fem.py [--scene ring|paper|all] [--no-ngsolve] [--repeats 3] [--threads 1]
+[--profile]`` (about 10 minutes for both scenes).
 
-For each code and degree it sweeps the mesh size, records the relative L2
-error against the closed form and the end-to-end wall time (mesh + assemble
-+ solve; screenfem also its resonance diagnostics), then interpolates, per
-degree, the time at which 1e-6 and 1e-9 are reached and reports the best
-degree's time for each code and their ratio. NGSolve runs only when it is
-importable (``pip install ngsolve``) and ``--ngsolve`` is given; its error is
-integrated against a piecewise-polynomial CoefficientFunction of the
-closed-form profile (accurate to ~1e-13).
+Both codes solve Δd + λ∇(∇·d) + μd = 0 on the annulus (d = r̂ inside, 0
+outside; λ = 3, κ̃ = 6.2) and are timed end to end: mesh + assemble + solve
+(screenfem's ``solve`` also runs its resonance diagnostics, as by default).
+Both pay their meshing: screenfem's in-process caches are cleared and its
+on-disk mesh cache points at a fresh directory before every run.
+
+NGSolve is set up as a competent user would: the same graded size law as
+screenfem's meshes (size h·min(1, ρ/r_g), r_g = r_out/3, imposed with
+``MeshingParameters.RestrictH`` on rings of points), generated at a coarse
+h0 ∈ (0.1, 0.2] and refined uniformly (``ngmesh.Refine()`` puts new boundary
+nodes on the OCC circles; 3–10× cheaper than generating the fine mesh),
+``mesh.Curve(p)`` (geometry order = FE order), ``VectorH1(order=p)``,
+symmetric storage with static condensation and NGSolve's ``sparsecholesky``
+(an LDLᵀ that works on this symmetric indefinite system and was the fastest
+of sparsecholesky / pardiso / umfpack here; the comparison is re-measured and
+printed). Its L2 error is computed against the true Bessel solution: an
+integration rule mapped to all (curved) elements, the GridFunction, the
+coordinates and |det J| evaluated there vectorised, the exact field from
+scipy (``screenfem.RadialField``).
+
+Per code, degree (2–6 for both; screenfem's P5/P6 are its own elements on
+order-5/6 lifted geometry, see ``screenfem._lagrange``) and tolerance the script finds
+the coarsest h on the ladder h_i = 0.2·2^(−i/4) meeting the tolerance (a
+predicted jump then a bisection; degrees whose predicted time is far above
+the best one found, or beyond 1e6 DOFs, are skipped), re-times the
+competitive candidates (``--repeats``, interleaving the two codes) and
+reports, per tolerance, the smallest median end-to-end time among the
+configurations that met it, also with both codes restricted to p ≤ 4 (the
+degrees screenfem had before P5/P6), and log–log interpolated between ladder
+points (the ladder's steps alone move a time-to-tolerance by up to ~1.7×). It
+first prints the observed L2 rates of both codes for p = 2, 3, 4 on h = 0.1,
+0.05, 0.025 (p = 5 on 0.1, 0.05; p = 6 on 0.2, 0.1) and the two codes' errors
+side by side.
+
+Both codes run single-threaded by default (``--threads``): on a 2-core
+machine shared with other work, MKL's and NGSolve's spinning worker threads
+made both several times slower. pypardiso never releases MKL's factorisation,
+so screenfem leaks one per solve; the benchmark patches pypardiso to release
+it on collection (see ``_free_pardiso_on_collection``).
+
+Writes ``examples/figures/bench_fem_<scene>.json``. Runs from an environment
+without NGSolve (or with ``--no-ngsolve``): screenfem only.
 """
 
 import argparse
+import contextlib
+import gc
 import json
+import math
+import os
+import shutil
+import statistics
+import sys
+import tempfile
 import time
+from pathlib import Path
 
-import numpy as np
 
-import screenfem as sf
+def _threads_from_argv(argv) -> int:
+    """``--threads N`` read before numpy, MKL and NGSolve load (they size their pools on load)."""
+    for i, a in enumerate(argv):
+        if a == "--threads" and i + 1 < len(argv):
+            return int(argv[i + 1])
+        if a.startswith("--threads="):
+            return int(a.split("=", 1)[1])
+    return 1
+
+
+if __name__ == "__main__":
+    for _var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
+        os.environ[_var] = str(_threads_from_argv(sys.argv[1:]))
+
+import numpy as np  # noqa: E402
+
+import screenfem as sf  # noqa: E402
 
 SCENES = {"ring": (0.1, 1.0), "paper": (0.0083, 1.0)}
 LAM, KAPPA_TILDE = 3.0, 6.2
 TARGETS = (1e-6, 1e-9)
+#: Mesh-size ladder: h_i = H0 · 2^(−i/4).
+H0, STEPS_PER_OCTAVE = 0.2, 4
+LADDER = [H0 * 2.0 ** (-i / STEPS_PER_OCTAVE) for i in range(40)]
+RATE_HS = (0.1, 0.05, 0.025)  # ladder points 4, 8, 12
+MAX_DOFS = 1.0e6
+#: Candidates (coarsest h per degree and tolerance) whose first timing is within
+#: this factor of the best first timing for the tolerance get the extra repeats.
+RETIME_FACTOR = 1.5
+#: A configuration predicted to take more than this many times the best time
+#: already found for the tolerance (by another degree of the same code, p ≤ 4
+#: and p > 4 counted apart so that NGSolve's best p ≤ 4 is known too) is skipped.
+PRUNE_FACTOR = 4.0
+FIG_DIR = Path(__file__).resolve().parent / "figures"
 
 
-def run_screenfem(r_in, r_out, degrees=(2, 3, 4), hs=(0.2, 0.1, 0.05, 0.035, 0.025, 0.0175)):
-    from screenfem.convergence import _clear_caches
-
-    mu = sf.mu_from_kappa_tilde(KAPPA_TILDE, r_out=r_out, lam=LAM)
-    exact = sf.RadialField(r_in, r_out, LAM, mu)
-    sf.solve(sf.Annulus(0.5, 1.0), lam=LAM, mu=0.0, degree=2, h=0.5)  # warm-up
-    rows = []
-    for k in degrees:
-        for h in hs:
-            _clear_caches()
-            t = time.perf_counter()
-            sol = sf.solve(sf.Annulus(r_in, r_out), lam=LAM, mu=mu, degree=k, h=h)
-            wall = time.perf_counter() - t
-            err = sf.errors(sol, exact).l2
-            rows.append(dict(code="screenfem", degree=k, h=h, ndofs=sol.ndofs, l2=err, seconds=wall))
-            print(f"screenfem P{k} h={h:<7g} DOFs={sol.ndofs:>8d} L2={err:.2e} t={wall:.2f}s", flush=True)
-            if err < min(TARGETS) / 3 or sol.ndofs > 6e5:
-                break
-    return rows
+def _rate_hs(k):
+    """Meshes of the rate table: P5/P6 reach roundoff-level errors on the finer ones."""
+    return RATE_HS if k <= 4 else RATE_HS[:2] if k == 5 else (0.2, 0.1)
 
 
-def _profile_cf(ng, r_in, r_out, mu, rr, pieces=96, degree=9):
-    """The closed-form profile as an NGSolve CoefficientFunction of rr.
+def _ladder_index(h):
+    return int(round(-STEPS_PER_OCTAVE * math.log2(h / H0)))
 
-    Piecewise polynomials on geometrically spaced intervals (uniform relative
-    accuracy for the r_in/r-like profile, ~1e-13 here), each in Horner form in
-    a local variable and selected by a balanced IfPos tree: no deep shared
-    subexpressions, which NGSolve would evaluate exponentially often.
+
+# --------------------------------------------------------------------------
+# screenfem
+# --------------------------------------------------------------------------
+def _free_pardiso_on_collection():
+    """Make pypardiso release MKL's factorisation when its solver object is collected.
+
+    pypardiso never calls PARDISO's release phase, so every screenfem solve
+    leaks its factorisation (~1 GB at 3e5 DOFs): a sweep of large solves is
+    ended by the OOM killer. Patched here, in the benchmark only (a fix belongs
+    in screenfem/linsolve.py); the cost of the release is inside the timing.
     """
-    from numpy.polynomial import chebyshev
-
-    edges = np.geomspace(r_in, r_out, pieces + 1)
-    leaves = []
-    for a, b in zip(edges[:-1], edges[1:], strict=True):
-        x = np.cos(np.pi * (np.arange(degree + 1) + 0.5) / (degree + 1))
-        vals = sf.radial_displacement(a + (x + 1) * (b - a) / 2, r_in=r_in, r_out=r_out, lam=LAM, mu=mu)
-        mono = chebyshev.cheb2poly(chebyshev.chebfit(x, vals, degree))
-        s = 2 * (rr - a) / (b - a) - 1
-        p = float(mono[-1])
-        for c in mono[-2::-1]:
-            p = p * s + float(c)
-        leaves.append(p)
-
-    def tree(lo, hi):
-        if hi - lo == 1:
-            return leaves[lo]
-        mid = (lo + hi) // 2
-        return ng.IfPos(rr - float(edges[mid]), tree(mid, hi), tree(lo, mid))
-
-    return tree(0, pieces)
-
-
-def run_ngsolve(r_in, r_out, degrees=(2, 3, 4), hs=(0.2, 0.1, 0.05, 0.035, 0.025, 0.0175)):
     try:
-        import ngsolve as ng
-        from netgen.occ import Circle, OCCGeometry
+        import pypardiso
     except ImportError:
-        print("NGSolve not installed: skipping (pip install ngsolve)")
-        return []
-    mu = sf.mu_from_kappa_tilde(KAPPA_TILDE, r_out=r_out, lam=LAM)
-    rr = ng.sqrt(ng.x**2 + ng.y**2)
-    prof = _profile_cf(ng, r_in, r_out, mu, rr)
-    ex = ng.CF((prof * ng.x / rr, prof * ng.y / rr))
-    rows = []
-    for k in degrees:
-        for h in hs:
-            t = time.perf_counter()
-            shape = Circle((0, 0), r_out).Face() - Circle((0, 0), r_in).Face()
-            for e in shape.edges:  # the inner circle is the short one
-                e.name = "inner" if e.mass < 2 * np.pi * (r_in + r_out) / 2 else "outer"
-                if e.name == "inner":  # same grading at the grain as screenfem's meshes
-                    e.maxh = h * 3 * r_in / r_out
-            mesh = ng.Mesh(OCCGeometry(shape, dim=2).GenerateMesh(maxh=h, grading=0.3))
-            mesh.Curve(k)
-            fes = ng.VectorH1(mesh, order=k, dirichlet="inner|outer")
-            u, v = fes.TnT()
-            a = ng.BilinearForm(ng.InnerProduct(ng.grad(u), ng.grad(v)) * ng.dx
-                                + LAM * ng.div(u) * ng.div(v) * ng.dx - mu * u * v * ng.dx)
-            a.Assemble()
-            gfu = ng.GridFunction(fes)
-            gfu.Set(ng.CF((ng.x / rr, ng.y / rr)), definedon=mesh.Boundaries("inner"))
-            res = -(a.mat * gfu.vec)
-            gfu.vec.data += a.mat.Inverse(fes.FreeDofs(), inverse="sparsecholesky") * res
-            wall = time.perf_counter() - t
-            err = np.sqrt(ng.Integrate(ng.InnerProduct(gfu - ex, gfu - ex), mesh, order=2 * k + 4)
-                          / ng.Integrate(ng.InnerProduct(ex, ex), mesh, order=2 * k + 4))
-            rows.append(dict(code="ngsolve", degree=k, h=h, ndofs=fes.ndof, l2=float(err), seconds=wall))
-            print(f"ngsolve   P{k} h={h:<7g} DOFs={fes.ndof:>8d} L2={err:.2e} t={wall:.2f}s", flush=True)
-            if err < min(TARGETS) / 3 or fes.ndof > 6e5:
-                break
-    return rows
+        return
+    base = pypardiso.PyPardisoSolver
+    if getattr(base, "_bench_frees", False):
+        return
+
+    class Freeing(base):
+        _bench_frees = True
+
+        def __del__(self):
+            with contextlib.suppress(Exception):
+                self.free_memory(everything=True)
+
+    pypardiso.PyPardisoSolver = Freeing
 
 
-def time_to(rows, target):
-    """Best (over degrees) log-log interpolated time to reach ``target``; NaN if never."""
-    best = np.nan
+class ScreenfemCode:
+    name = "screenfem"
+    degrees = (6, 5, 4, 3, 2)
+
+    def __init__(self, r_in, r_out):
+        self.geom = sf.Annulus(r_in, r_out)
+        self.mu = sf.mu_from_kappa_tilde(KAPPA_TILDE, r_out=r_out, lam=LAM)
+        self.exact = sf.RadialField(r_in, r_out, LAM, self.mu)
+        self._tmp = Path(tempfile.mkdtemp(prefix="bench_fem_meshes_"))
+        self._saved_env = os.environ.get("SCREENFEM_MESH_CACHE")
+        _free_pardiso_on_collection()
+        for k in (2, 3, 4, 5, 6):  # untimed warm-up: imports, first-call set-up
+            self._cold()
+            sf.solve(sf.Annulus(0.5, 1.0), lam=LAM, mu=0.0, degree=k, h=0.5)
+
+    def _cold(self):
+        """Clear the in-process caches and point the mesh cache at an empty directory."""
+        from screenfem.convergence import _clear_caches
+
+        _clear_caches()
+        d = Path(tempfile.mkdtemp(dir=self._tmp))
+        os.environ["SCREENFEM_MESH_CACHE"] = str(d)
+        return d
+
+    def run(self, k, h):
+        d = self._cold()
+        gc.collect()
+        t = time.perf_counter()
+        sol = sf.solve(self.geom, lam=LAM, mu=self.mu, degree=k, h=h)
+        wall = time.perf_counter() - t
+        err = sf.errors(sol, self.exact).l2
+        row = dict(code=self.name, degree=k, h=h, ndofs=sol.ndofs, nelem=int(sol.mesh.t.shape[1]),
+                   l2=float(err), seconds=wall,
+                   parts={key: float(v) for key, v in sol.timings.items()}, backend=sol.backend)
+        del sol
+        shutil.rmtree(d, ignore_errors=True)
+        return row
+
+    def close(self):
+        from screenfem.convergence import _clear_caches
+
+        _clear_caches()
+        shutil.rmtree(self._tmp, ignore_errors=True)
+        if self._saved_env is None:
+            os.environ.pop("SCREENFEM_MESH_CACHE", None)
+        else:
+            os.environ["SCREENFEM_MESH_CACHE"] = self._saved_env
+
+
+# --------------------------------------------------------------------------
+# NGSolve
+# --------------------------------------------------------------------------
+class NgsolveCode:
+    name = "ngsolve"
+    degrees = (6, 5, 4, 3, 2)
+
+    def __init__(self, r_in, r_out, inverse="sparsecholesky", condense=True, refine=True, threads=1):
+        import ngsolve as ng
+        from netgen import meshing
+        from netgen.occ import Circle, OCCGeometry
+
+        self.ng, self.meshing, self.Circle, self.OCCGeometry = ng, meshing, Circle, OCCGeometry
+        self.r_in, self.r_out = r_in, r_out
+        self.mu = sf.mu_from_kappa_tilde(KAPPA_TILDE, r_out=r_out, lam=LAM)
+        self.exact = sf.RadialField(r_in, r_out, LAM, self.mu)
+        self.inverse, self.condense, self.refine = inverse, condense, refine
+        # Several threads only under a TaskManager; its spinning workers were
+        # slower than one thread here (2 cores shared with other work).
+        ng.SetNumThreads(threads)
+        self.threads = ng.TaskManager if threads > 1 else contextlib.nullcontext
+        for k in (2, 3, 4, 5, 6):  # untimed warm-up
+            self.run(k, 0.2, inverse=inverse, condense=condense)
+
+    def mesh(self, h, k):
+        """Graded curved mesh of size h·min(1, ρ/r_g): generated at h0 ∈ (0.1, 0.2], refined."""
+        ng, r_in, r_out = self.ng, self.r_in, self.r_out
+        nref = max(0, _ladder_index(h) // STEPS_PER_OCTAVE) if self.refine else 0
+        h0 = h * 2**nref
+        r_g = r_out / 3
+        shape = self.Circle((0, 0), r_out).Face() - self.Circle((0, 0), r_in).Face()
+        for e in shape.edges:  # the inner circle is the short one
+            if e.mass < math.pi * (r_in + r_out):
+                e.name, e.maxh = "inner", h0 * r_in / r_g
+            else:
+                e.name = "outer"
+        mp = self.meshing.MeshingParameters(maxh=h0)
+        rho = r_in
+        while rho < r_g:  # rings of size constraints, spaced by the local size
+            s = h0 * rho / r_g
+            for t in np.linspace(0, 2 * np.pi, max(8, math.ceil(2 * np.pi * rho / s)), endpoint=False):
+                mp.RestrictH(rho * math.cos(t), rho * math.sin(t), 0.0, s)
+            rho += s
+        ngmesh = self.OCCGeometry(shape, dim=2).GenerateMesh(mp)
+        for _ in range(nref):
+            ngmesh.Refine()
+        mesh = ng.Mesh(ngmesh)
+        mesh.Curve(k)
+        return mesh
+
+    def _solve(self, mesh, k, inverse, condense):
+        ng = self.ng
+        fes = ng.VectorH1(mesh, order=k, dirichlet="inner|outer")
+        u, v = fes.TnT()
+        a = ng.BilinearForm(fes, symmetric=True, condense=condense)
+        a += (ng.InnerProduct(ng.grad(u), ng.grad(v)) + LAM * ng.div(u) * ng.div(v)
+              - self.mu * u * v) * ng.dx
+        a.Assemble()
+        t_asm = time.perf_counter()
+        gfu = ng.GridFunction(fes)
+        r = ng.sqrt(ng.x**2 + ng.y**2)
+        gfu.Set(ng.CF((ng.x / r, ng.y / r)), definedon=mesh.Boundaries("inner"))
+        res = gfu.vec.CreateVector()
+        res.data = -(a.mat * gfu.vec)
+        if condense:
+            res.data += a.harmonic_extension_trans * res
+        inv = a.mat.Inverse(fes.FreeDofs(condense), inverse=inverse)
+        gfu.vec.data += inv * res
+        if condense:
+            gfu.vec.data += a.harmonic_extension * gfu.vec
+            gfu.vec.data += a.inner_solve * res
+        return fes, gfu, t_asm
+
+    def l2_error(self, mesh, gfu, k):
+        """Relative L2 error against the Bessel solution, vectorised over all quadrature points."""
+        ng = self.ng
+        ir = ng.IntegrationRule(ng.TRIG, 2 * k + 4)
+        mir = mesh.MapToAllElements(ir, ng.VOL)
+        uh = np.asarray(gfu(mir))
+        xy = np.asarray(ng.CF((ng.x, ng.y))(mir))
+        det = np.abs(np.asarray(ng.Det(ng.specialcf.JacobianMatrix(2))(mir))).ravel()
+        w = np.tile(np.asarray(ir.weights), mesh.ne) * det
+        ex = self.exact.value(xy.T).T
+        return float(np.sqrt(np.sum(w * np.sum((uh - ex) ** 2, axis=1)) / np.sum(w * np.sum(ex**2, axis=1))))
+
+    def run(self, k, h, *, inverse=None, condense=None):
+        inverse = self.inverse if inverse is None else inverse
+        condense = self.condense if condense is None else condense
+        gc.collect()
+        with self.threads():
+            t0 = time.perf_counter()
+            mesh = self.mesh(h, k)
+            t1 = time.perf_counter()
+            fes, gfu, t2 = self._solve(mesh, k, inverse, condense)
+            t3 = time.perf_counter()
+            err = self.l2_error(mesh, gfu, k)
+        return dict(code=self.name, degree=k, h=h, ndofs=int(fes.ndof), nelem=int(mesh.ne), l2=err,
+                    seconds=t3 - t0, parts=dict(mesh=t1 - t0, assemble=t2 - t1, solve=t3 - t2),
+                    backend=f"{inverse}{'+condense' if condense else ''}")
+
+    def close(self):
+        pass
+
+
+# --------------------------------------------------------------------------
+# search and timing
+# --------------------------------------------------------------------------
+def rates(rows):
+    """Observed L2 rates in h between consecutive runs, and the least-squares rate in DOFs."""
+    out = {}
     for k in sorted({r["degree"] for r in rows}):
-        sel = sorted((r for r in rows if r["degree"] == k), key=lambda r: r["seconds"])
-        for a, b in zip(sel, sel[1:], strict=False):
-            if a["l2"] >= target >= b["l2"]:
-                f = np.log(target / a["l2"]) / np.log(b["l2"] / a["l2"])
-                t = float(np.exp(np.log(a["seconds"]) + f * np.log(b["seconds"] / a["seconds"])))
-                best = t if np.isnan(best) else min(best, t)
+        sel = sorted((r for r in rows if r["degree"] == k), key=lambda r: -r["h"])
+        pair = [math.log(a["l2"] / b["l2"]) / math.log(a["h"] / b["h"])
+                for a, b in zip(sel, sel[1:], strict=False)]
+        dofs = -2 * np.polyfit(np.log([r["ndofs"] for r in sel]), np.log([r["l2"] for r in sel]), 1)[0]
+        out[k] = dict(h=[r["h"] for r in sel], l2=[r["l2"] for r in sel], rate_h=pair,
+                      rate_dofs=float(dofs))
+    return out
+
+
+def scan(code, targets, known, echo):
+    """Coarsest ladder h meeting each target, per degree; ``known[(k, i)]`` holds first timings."""
+    best = {}
+
+    def get(k, i):
+        if (k, i) not in known:
+            r = code.run(k, LADDER[i])
+            known[(k, i)] = r
+            echo(r)
+        return known[(k, i)]
+
+    found = {}
+    for k in code.degrees:
+        for t in sorted(targets, reverse=True):
+            while True:
+                mine = {i: r for (kk, i), r in known.items() if kk == k}
+                fail = max((i for i, r in mine.items() if r["l2"] > t), default=-1)
+                ok = min((i for i, r in mine.items() if r["l2"] <= t), default=None)
+                if ok is not None and ok - fail <= 1:
+                    found[(k, t)] = ok
+                    best[t, k <= 4] = min(best.get((t, k <= 4), math.inf), mine[ok]["seconds"])
+                    break
+                if ok is not None:
+                    j = (fail + ok) // 2
+                elif fail < 0:
+                    j = 0
+                else:
+                    r = mine[fail]
+                    steps = STEPS_PER_OCTAVE * math.log2(r["l2"] / t) / (k + 1)
+                    j = fail + max(1, round(steps))
+                    dofs = r["ndofs"] * 2 ** (2 * (j - fail) / STEPS_PER_OCTAVE)
+                    secs = r["seconds"] * (dofs / r["ndofs"]) ** 1.2
+                    limit = PRUNE_FACTOR * best.get((t, k <= 4), math.inf)
+                    if j >= len(LADDER) or dofs > MAX_DOFS or secs > limit:
+                        break
+                get(k, j)
+    return found
+
+
+def time_to(code_rows, target, max_degree=99):
+    """Smallest median time among the configurations that met ``target`` (None if none)."""
+    best = None
+    for (k, h), runs in code_rows.items():
+        if runs[0]["l2"] <= target and k <= max_degree:
+            med = statistics.median(r["seconds"] for r in runs)
+            if best is None or med < best["seconds"]:
+                best = dict(degree=k, h=h, ndofs=runs[0]["ndofs"], l2=runs[0]["l2"], seconds=med,
+                            repeats=len(runs), all_seconds=[r["seconds"] for r in runs],
+                            parts={p: statistics.median(r["parts"][p] for r in runs)
+                                   for p in runs[0]["parts"]},
+                            backend=runs[0]["backend"])
     return best
 
 
-if __name__ == "__main__":
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--scene", choices=sorted(SCENES), default="ring")
-    p.add_argument("--out", default="bench_fem.json")
-    p.add_argument("--no-ngsolve", action="store_true", help="run screenfem only")
-    args = p.parse_args()
-    r_in, r_out = SCENES[args.scene]
-    rows = run_screenfem(r_in, r_out) + ([] if args.no_ngsolve else run_ngsolve(r_in, r_out))
+def interpolated(found, known, timed, target, max_degree=99):
+    """Best over degrees of the log–log interpolated time at which the error reaches ``target``."""
+    best = None
+    for (k, t), i in found.items():
+        if t != target or k > max_degree:
+            continue
+        runs = timed[(k, LADDER[i])]
+        t_ok, e_ok = statistics.median(r["seconds"] for r in runs), runs[0]["l2"]
+        f = known.get((k, i - 1))
+        if f is None or f["l2"] <= e_ok:
+            est = t_ok
+        else:
+            w = math.log(f["l2"] / target) / math.log(f["l2"] / e_ok)
+            est = math.exp((1 - w) * math.log(f["seconds"]) + w * math.log(t_ok))
+        if best is None or est < best["seconds"]:
+            best = dict(degree=k, seconds=est)
+    return best
+
+
+def echo_run(r):
+    parts = " ".join(f"{k} {v:.2f}" for k, v in r["parts"].items() if k != "total")
+    print(f"  {r['code']:<9} P{r['degree']} h={r['h']:<8.4g} DOFs={r['ndofs']:>8d} L2={r['l2']:.2e} "
+          f"t={r['seconds']:6.2f}s ({parts})", flush=True)
+
+
+def solver_comparison(ngc, k, h, repeats):
+    """NGSolve's direct solvers at one configuration: median end-to-end and solve-phase time."""
+    out = []
+    for inverse, condense in (("sparsecholesky", True), ("sparsecholesky", False), ("pardiso", True),
+                              ("umfpack", True)):
+        try:
+            runs = [ngc.run(k, h, inverse=inverse, condense=condense)]
+        except Exception as e:  # an inverse type missing from this build
+            print(f"  {inverse:<15} condense={condense!s:<5} unavailable: {e}")
+            continue
+        fastest = min((r["seconds"] for r in out), default=math.inf)
+        if runs[0]["seconds"] < 3 * fastest:  # clear losers are timed once
+            runs += [ngc.run(k, h, inverse=inverse, condense=condense) for _ in range(repeats - 1)]
+        row = dict(inverse=inverse, condense=condense, l2=runs[0]["l2"], repeats=len(runs),
+                   seconds=statistics.median(r["seconds"] for r in runs),
+                   solve=statistics.median(r["parts"]["solve"] for r in runs))
+        out.append(row)
+        print(f"  {inverse:<15} condense={condense!s:<5} L2={row['l2']:.2e} total {row['seconds']:.2f}s "
+              f"solve phase {row['solve']:.2f}s ({len(runs)} run{'s' * (len(runs) > 1)})", flush=True)
+    if out:
+        w = min(out, key=lambda r: r["seconds"])
+        print(f"  fastest: {w['inverse']} (condense={w['condense']})")
+    return out
+
+
+# --------------------------------------------------------------------------
+# profile of screenfem at a configuration
+# --------------------------------------------------------------------------
+def _callee_tree(stats, root, total, depth, min_frac, indent=1, seen=()):
+    """Cumulative time of the callees of ``root`` (from pstats' caller records)."""
+    lines = []
+    kids = []
+    for fn, (_cc, _nc, _tt, _ct, callers) in stats.stats.items():
+        if root in callers and fn not in seen:
+            kids.append((callers[root][3], fn))
+    for ct, fn in sorted(kids, reverse=True):
+        if ct < min_frac * total:
+            continue
+        file, line, func = fn
+        where = f"{Path(file).parent.name}/{Path(file).name}:{line}" if file != "~" else "builtin"
+        lines.append(f"{'  ' * indent}{ct:7.3f}s {100 * ct / total:5.1f}%  {func}  [{where}]")
+        if depth > 1:
+            lines += _callee_tree(stats, fn, total, depth - 1, min_frac, indent + 1, seen + (root,))
+    return lines
+
+
+def profile_screenfem(sfc, k, h, depth=4):
+    import cProfile
+    import pstats
+
+    d = sfc._cold()
+    pr = cProfile.Profile()
+    t = time.perf_counter()
+    pr.enable()
+    sol = sf.solve(sfc.geom, lam=LAM, mu=sfc.mu, degree=k, h=h)
+    pr.disable()
+    wall = time.perf_counter() - t
+    shutil.rmtree(d, ignore_errors=True)
+    stats = pstats.Stats(pr)
+    root = next(fn for fn in stats.stats if fn[2] == "_solve_fixed")
+    lines = [f"  P{k} h={h:.4g} DOFs={sol.ndofs} wall {wall:.2f}s under cProfile; sol.timings: "
+             + ", ".join(f"{a} {b:.3f}" for a, b in sol.timings.items())]
+    lines.append("  (callees of _solve_fixed; below the first level pstats attributes a function's "
+                 "time to all its callers together)")
+    lines += _callee_tree(stats, root, stats.stats[root][3], depth, 0.01)
+    return dict(degree=k, h=h, ndofs=sol.ndofs, wall=wall, timings=dict(sol.timings), tree=lines)
+
+
+# --------------------------------------------------------------------------
+def bench_scene(scene, *, use_ngsolve, repeats, profile, threads=1, solvers=True):
+    r_in, r_out = SCENES[scene]
+    print(f"\n=== scene {scene}: r_in = {r_in}, r_out = {r_out}, lambda = {LAM}, kappa_tilde = {KAPPA_TILDE}")
+    codes = [ScreenfemCode(r_in, r_out)]
+    if use_ngsolve:
+        codes.append(NgsolveCode(r_in, r_out, threads=threads))
+    known = {c.name: {} for c in codes}
+
+    # 1. observed rates (these runs also seed the search)
+    print("-- observed L2 rates (h = " + ", ".join(map(str, RATE_HS)) + ")")
+    rate_table = {}
+    for c in codes:
+        for k in sorted(set(c.degrees) & {2, 3, 4}) + [k for k in (5, 6) if k in c.degrees]:
+            for h in _rate_hs(k):
+                r = c.run(k, h)
+                known[c.name][(k, _ladder_index(h))] = r
+                echo_run(r)
+        rate_table[c.name] = rates(list(known[c.name].values()))
+    for name, rt in rate_table.items():
+        for k, v in rt.items():
+            print(f"  {name:<9} P{k}: L2 rate in h " + ", ".join(f"{x:.2f}" for x in v["rate_h"])
+                  + f"; in DOFs^(-1/2) {v['rate_dofs']:.2f} (optimal {k + 1})")
+    if use_ngsolve:
+        print("  same-h errors, screenfem / NGSolve (same size law, different mesh generators):")
+        for k in (2, 3, 4, 5, 6):
+            for h in _rate_hs(k):
+                a, b = known["screenfem"][(k, _ladder_index(h))], known["ngsolve"][(k, _ladder_index(h))]
+                print(f"    P{k} h={h:<6} {a['l2']:.3e} ({a['ndofs']} DOFs) / "
+                      f"{b['l2']:.3e} ({b['ndofs']} DOFs)")
+
+    # 2. search the coarsest h per degree and tolerance (one timing each)
+    print("-- search (first timings)")
+    found = {c.name: scan(c, TARGETS, known[c.name], echo_run) for c in codes}
+
+    # 3. re-time the candidates, interleaving the codes
+    cands = {}
+    for c in codes:
+        first = {(k, t): known[c.name][(k, i)]["seconds"] for (k, t), i in found[c.name].items()}
+        def group_best(k, t, first=first):  # p <= 4 and p > 4 apart, as in the search
+            return min(v for (kk, tt), v in first.items() if tt == t and (kk <= 4) == (k <= 4))
+
+        cands[c.name] = sorted({(k, found[c.name][(k, t)]) for (k, t), sec in first.items()
+                                if sec <= RETIME_FACTOR * group_best(k, t)})
+    timed = {c.name: {(k, LADDER[i]): [known[c.name][(k, i)]] for (k, t), i in found[c.name].items()}
+             for c in codes}
+    print(f"-- {repeats - 1} more repeats of the candidates: "
+          + "; ".join(f"{n}: " + ", ".join(f"P{k}/h={LADDER[i]:.4g}" for k, i in v)
+                      for n, v in cands.items()))
+    for _ in range(repeats - 1):
+        for c in codes:
+            for k, i in cands[c.name]:
+                r = c.run(k, LADDER[i])
+                timed[c.name][(k, LADDER[i])].append(r)
+                echo_run(r)
+
     table = {}
-    print(f"\nscene {args.scene}: r_in/r_out = {r_in / r_out}, kappa_tilde = {KAPPA_TILDE}, lam = {LAM}")
-    print(f"{'target':>8} {'screenfem s':>12} {'ngsolve s':>10} {'ratio':>6}")
-    for tgt in TARGETS:
-        a = time_to([r for r in rows if r["code"] == "screenfem"], tgt)
-        b = time_to([r for r in rows if r["code"] == "ngsolve"], tgt)
-        table[str(tgt)] = dict(screenfem=a, ngsolve=b, ratio=a / b if b == b and b else np.nan)
-        print(f"{tgt:>8.0e} {a:>12.2f} {b:>10.2f} {table[str(tgt)]['ratio']:>6.2f}")
-    with open(args.out, "w") as f:
-        json.dump({"scene": args.scene, "runs": rows, "time_to": table}, f, indent=2)
-    print(f"wrote {args.out}")
+    for t in TARGETS:
+        table[f"{t:g}"] = entry = {c.name: time_to(timed[c.name], t) for c in codes}
+        a, b = entry.get("screenfem"), entry.get("ngsolve")
+        entry["ratio"] = a["seconds"] / b["seconds"] if a and b else None
+        # both codes restricted to p <= 4 (screenfem's degrees before P5/P6)
+        a4 = entry["screenfem_p_le_4"] = time_to(timed["screenfem"], t, max_degree=4)
+        if use_ngsolve:
+            b4 = entry["ngsolve_p_le_4"] = time_to(timed["ngsolve"], t, max_degree=4)
+            entry["ratio_p_le_4"] = a4["seconds"] / b4["seconds"] if a4 and b4 else None
+        # less sensitive to the ladder's granularity: per degree, the time interpolated
+        # (log–log) between the last ladder point that failed and the first that met t
+        interp = {c.name: interpolated(found[c.name], known[c.name], timed[c.name], t) for c in codes}
+        entry["interpolated"] = interp
+        if use_ngsolve and interp["screenfem"] and interp["ngsolve"]:
+            entry["ratio_interpolated"] = interp["screenfem"]["seconds"] / interp["ngsolve"]["seconds"]
+
+    # 4. NGSolve solver comparison at its winning 1e-9 (else 1e-6) configuration
+    solver_rows = []
+    if use_ngsolve and solvers:
+        win = table[f"{TARGETS[-1]:g}"]["ngsolve"] or table[f"{TARGETS[0]:g}"]["ngsolve"]
+        if win:
+            print(f"-- NGSolve direct solvers at P{win['degree']} h={win['h']:.4g} "
+                  f"({repeats} repeats, medians)")
+            solver_rows = solver_comparison(codes[1], win["degree"], win["h"], repeats)
+
+    profiles = []
+    if profile:
+        print("-- screenfem profile at its winning configurations (cProfile; callee cumulative times)")
+        for t in TARGETS:
+            w = table[f"{t:g}"]["screenfem"]
+            if w:
+                p = profile_screenfem(codes[0], w["degree"], w["h"])
+                p["target"] = t
+                profiles.append(p)
+                print(f" target {t:g}:")
+                print("\n".join(p["tree"]))
+    for c in codes:
+        c.close()
+    return dict(scene=scene, r_in=r_in, r_out=r_out, lam=LAM, kappa_tilde=KAPPA_TILDE, repeats=repeats,
+                cpu_count=os.cpu_count(), threads=threads, python=sys.version.split()[0],
+                peak_rss_mb=_peak_rss_mb(),
+                ngsolve=dict(inverse="sparsecholesky", condense=True, mesh="RestrictH-graded, generated at "
+                             "h0 in (0.1, 0.2] and refined uniformly; Curve(p)") if use_ngsolve else None,
+                rates=rate_table, time_to=table, solvers=solver_rows, profiles=profiles,
+                runs=[r for c in codes for r in known[c.name].values()]
+                + [r for c in codes for runs in timed[c.name].values() for r in runs[1:]])
+
+
+def _peak_rss_mb():
+    try:
+        import resource
+    except ImportError:  # not on Windows
+        return None
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+
+def print_table(results):
+    print("\n=== time to tolerance, end to end (mesh + assemble + solve), median of repeats")
+    head = f"{'scene':<6} {'tol':>6} | {'screenfem: P  h      DOFs     L2       s':<44} | " \
+           f"{'NGSolve: P  h      DOFs     L2       s':<42} | ratio"
+    print(head)
+    print("-" * len(head))
+
+    def cell(b):
+        if not b:
+            return f"{'not reached':<42}"
+        return f"P{b['degree']} {b['h']:<7.4f} {b['ndofs']:>8d} {b['l2']:.2e} {b['seconds']:7.2f}"
+
+    for res in results:
+        for t, e in res["time_to"].items():
+            ratio = f"{e['ratio']:.2f}" if e.get("ratio") else "-"
+            print(f"{res['scene']:<6} {t:>6} | {cell(e.get('screenfem')):<44} | "
+                  f"{cell(e.get('ngsolve')) if 'ngsolve' in e else 'not run':<42} | {ratio}")
+    print("log-log interpolated between ladder points (less sensitive to the ladder's steps):")
+    for res in results:
+        for t, e in res["time_to"].items():
+            ip = e.get("interpolated", {})
+
+            def short(b):
+                return f"P{b['degree']} {b['seconds']:7.2f} s" if b else "not reached"
+
+            ratio = f"{e['ratio_interpolated']:.2f}" if e.get("ratio_interpolated") else "-"
+            print(f"{res['scene']:<6} {t:>6} | {short(ip.get('screenfem')):<44} | "
+                  f"{short(ip.get('ngsolve')) if 'ngsolve' in ip else 'not run':<42} | {ratio}")
+    print("both codes restricted to p <= 4:")
+    for res in results:
+        for t, e in res["time_to"].items():
+            r4 = f"{e['ratio_p_le_4']:.2f}" if e.get("ratio_p_le_4") else "-"
+            ng4 = cell(e.get("ngsolve_p_le_4")) if "ngsolve_p_le_4" in e else "not run"
+            print(f"{res['scene']:<6} {t:>6} | {cell(e.get('screenfem_p_le_4')):<44} | {ng4:<42} | {r4}")
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--scene", choices=sorted(SCENES) + ["all"], default="all")
+    p.add_argument("--no-ngsolve", action="store_true", help="run screenfem only")
+    p.add_argument("--repeats", type=int, default=3, help="timings per candidate configuration (median)")
+    p.add_argument("--profile", action="store_true",
+                   help="profile screenfem at its winning configurations")
+    p.add_argument("--threads", type=int, default=1,
+                   help="threads of both codes (OMP/MKL/OpenBLAS_NUM_THREADS, so MKL PARDISO; "
+                        "NGSolve's TaskManager when > 1); 1 was the fastest for both on a shared "
+                        "2-core machine")
+    p.add_argument("--solvers", choices=("first", "all", "none"), default="first",
+                   help="compare NGSolve's direct solvers on the first scene, on all, or not")
+    p.add_argument("--out-dir", type=Path, default=FIG_DIR,
+                   help="where bench_fem_<scene>.json is written")
+    args = p.parse_args(argv)
+    use_ng = not args.no_ngsolve
+    if use_ng:
+        try:
+            import ngsolve  # noqa: F401
+        except ImportError:
+            print("NGSolve not installed (pip install ngsolve): screenfem only")
+            use_ng = False
+    scenes = sorted(SCENES, reverse=True) if args.scene == "all" else [args.scene]
+    if os.environ.get("MKL_NUM_THREADS") != str(args.threads):
+        print(f"note: MKL_NUM_THREADS={os.environ.get('MKL_NUM_THREADS')} (the script sets it to "
+              "--threads only when run as a script)")
+    t0 = time.perf_counter()
+    results = [run_scene(s, i, args, use_ng) for i, s in enumerate(scenes)]
+    print_table(results)
+    print(f"(benchmark wall time {time.perf_counter() - t0:.0f} s)")
+
+
+def run_scene(scene, index, args, use_ng):
+    """One scene's benchmark; writes its JSON."""
+    res = bench_scene(scene, use_ngsolve=use_ng, repeats=max(1, args.repeats), profile=args.profile,
+                      threads=args.threads,
+                      solvers=args.solvers == "all" or (args.solvers == "first" and index == 0))
+    args.out_dir.mkdir(parents=True, exist_ok=True)
+    path = args.out_dir / f"bench_fem_{scene}.json"
+    path.write_text(json.dumps(res, indent=2, default=str))
+    print(f"wrote {path}")
+    return res
+
+if __name__ == "__main__":
+    main()

@@ -9,7 +9,10 @@ from numbers import Real
 
 import numpy as np
 
-__all__ = ["check_finite", "check_in_range", "check_positive", "check_radii"]
+__all__ = ["check_degree", "check_finite", "check_in_range", "check_positive", "check_radii"]
+
+#: Lagrange degrees the solver supports.
+MAX_DEGREE = 6
 
 
 def check_finite(name: str, value) -> float:
@@ -47,3 +50,11 @@ def check_radii(r_in, r_out) -> tuple[float, float]:
     if not r_out > r_in:
         raise ValueError(f"r_out must be > r_in = {r_in!r}, got {r_out!r}")
     return r_in, r_out
+
+
+def check_degree(degree) -> int:
+    """Return ``int(degree)``; raise ValueError unless it is an integer Lagrange degree 1..6."""
+    if (isinstance(degree, bool) or not isinstance(degree, int | np.integer)
+            or not 1 <= degree <= MAX_DEGREE):
+        raise ValueError(f"degree must be an integer 1..{MAX_DEGREE}, got {degree!r}")
+    return int(degree)

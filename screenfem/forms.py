@@ -36,17 +36,23 @@ _CHUNK = 8192
 
 
 def lagrange_element(degree: int):
-    """Scalar Lagrange triangle element of ``degree`` 1–4 (scikit-fem)."""
+    """Scalar Lagrange triangle element of ``degree`` 1–6 (scikit-fem's P1–P4;
+    P5/P6 from :mod:`screenfem._lagrange`, same node conventions)."""
+    from ._validate import check_degree
+
+    degree = check_degree(degree)
     import skfem
 
+    if degree >= 5:
+        from ._lagrange import lagrange_triangle
+
+        return lagrange_triangle(degree)()
     elements = {
         1: skfem.ElementTriP1,
         2: skfem.ElementTriP2,
         3: skfem.ElementTriP3,
         4: skfem.ElementTriP4,
     }
-    if isinstance(degree, bool) or degree not in elements:
-        raise ValueError(f"degree must be one of 1, 2, 3, 4, got {degree!r}")
     return elements[degree]()
 
 
@@ -54,7 +60,8 @@ def scalar_basis(mesh, degree: int, intorder: int | None = None):
     """CellBasis of the degree-``degree`` Lagrange element on ``mesh``.
 
     The default quadrature is exact for the stiffness on straight elements
-    (2·degree) plus one order for the curved (quadratic) geometry.
+    (2·degree) plus one order for the curved geometry (scikit-fem's triangle
+    rules go up to order 19: enough for P6's 13 and for ``errors``' 2·6 + 4).
     """
     import skfem
 

@@ -348,10 +348,88 @@ def _lift_quartic(mesh2, geometry):
     return dataclasses.replace(m4, doflocs=doflocs).with_boundaries(mesh2.boundaries)
 
 
+@functools.cache
+def _mesh_class(order: int):
+    """``MeshTri2`` subclass whose geometry is the degree-``order`` Lagrange map."""
+    from skfem import MeshTri2
+
+    from ._lagrange import lagrange_triangle
+
+    @dataclasses.dataclass(repr=False)
+    class MeshTriQ(MeshTri2):
+        elem: type = lagrange_triangle(order)
+
+    MeshTriQ.__name__ = MeshTriQ.__qualname__ = f"MeshTri{order}"
+    return MeshTriQ
+
+
+@functools.cache
+def _edge_fit(order: int):
+    """Matrix taking the edge move at t = 1/q … (q−1)/q to the c_j of δ(t) = t(1−t)Σ c_j s^j."""
+    t = np.arange(1, order) / order
+    s = 2.0 * t - 1.0
+    return np.linalg.inv((t * (1.0 - t))[:, None] * s[:, None] ** np.arange(order - 1))
+
+
+def _lift(mesh2, geometry, order: int):
+    """Geometry of any ``order`` ≥ 3 from a quadratic mesh, by :func:`_lift_quartic`'s recipe.
+
+    All nodes of the degree-``order`` lattice are placed by the quadratic map;
+    vertices and edge nodes of boundary facets are moved onto the exact curve
+    (where the geometry knows it); the move δ(t) = t(1−t) Σ_{j<q−1} c_j s^j,
+    s = 2t − 1, of each boundary edge (a, b) — fitted to its q − 1 edge nodes —
+    is continued into the triangle by the polynomial of least degree,
+    λ_aλ_b Σ c_j (λ_b − λ_a)^j, which vanishes on the other two edges. For
+    ``order=4`` it equals :func:`_lift_quartic` to rounding (that one is used
+    for P3/P4, unchanged). Leaving the interior nodes at the quadratic map
+    instead drops P5 and P6 alike to L2 rate ≈ 4.4 on the two-mode perturbed
+    container (6.1 and 7.4 with the continuation).
+    """
+    from ._lagrange import lattice
+
+    cls = _mesh_class(order)
+    mq = cls.from_mesh(mesh2).with_boundaries(mesh2.boundaries)
+    quad = mq.doflocs
+    doflocs = quad.copy()
+    edofs = mq.dofs.element_dofs
+    bary = lattice(order).T / order  # (3 barycentric coordinates, nodes)
+    first_interior = 3 + 3 * (order - 1)
+    inner_nodes = np.arange(first_interior, bary.shape[1])
+    fit = _edge_fit(order)
+    for name in ("inner", "outer"):
+        project = getattr(geometry, f"project_{name}")
+        facets = mq.boundaries[name]
+        dofs = np.concatenate([np.unique(mq.facets[:, facets]),
+                               mq.dofs.get_facet_dofs(facets).flatten()])
+        moved = project(quad[:, dofs])
+        if moved is None:
+            continue
+        doflocs[:, dofs] = moved
+        elems = mq.f2t[0, facets]
+        for j, (a, b) in enumerate(((0, 1), (1, 2), (0, 2))):
+            on = mq.t2f[j, elems] == facets
+            if not np.any(on):
+                continue
+            e = edofs[:, elems[on]]
+            nodes = 3 + j * (order - 1) + np.arange(order - 1)  # from vertex a to b
+            d = doflocs[:, e[nodes]] - quad[:, e[nodes]]  # (2, q-1, n)
+            c = np.einsum("jl,dln->djn", fit, d)  # (2, q-1 coefficients, n)
+            la, lb = bary[a, inner_nodes], bary[b, inner_nodes]
+            basis = (la * lb)[:, None] * (lb - la)[:, None] ** np.arange(order - 1)  # (nodes, q-1)
+            doflocs[:, e[inner_nodes]] += np.einsum("kj,djn->dkn", basis, c)
+    return dataclasses.replace(mq, doflocs=doflocs).with_boundaries(mesh2.boundaries)
+
+
+#: Geometry orders :func:`mesh_geometry` builds.
+GEOMETRY_ORDERS = (2, 4, 5, 6)
+
+
 @functools.lru_cache(maxsize=16)
 def _mesh_order(geometry, spec: MeshSpec, use_disk: bool, order: int):
     mesh2 = _mesh_cached(geometry, spec, use_disk)
-    return mesh2 if order == 2 else _lift_quartic(mesh2, geometry)
+    if order == 2:
+        return mesh2
+    return _lift_quartic(mesh2, geometry) if order == 4 else _lift(mesh2, geometry, order)
 
 
 @functools.lru_cache(maxsize=32)
@@ -379,19 +457,20 @@ def mesh_geometry(geometry, h: float, *, grading: float = 1.0 / 3.0, layer: floa
     layer : float
         Boundary-layer width at the inner ring (see :class:`MeshSpec`).
     order : int
-        Geometry order: 2 (6-node triangles from gmsh) or 4 (15-node triangles
-        with edge nodes on the exact curves; use with degree ≥ 3).
+        Geometry order: 2 (6-node triangles from gmsh), 4 (15-node triangles
+        with edge nodes on the exact curves; use with degree 3 and 4), 5 or 6
+        (21- and 28-node triangles, the same recipe; use with degree 5 and 6).
     cache : bool
         Reuse (and write) ``.msh`` files under :func:`mesh_cache_dir`, keyed by
         geometry, resolution and gmsh version. Meshes are also memoised in-process.
 
     Returns
     -------
-    skfem.MeshTri2 (or its 15-node subclass for ``order=4``)
+    skfem.MeshTri2 (or its 15-, 21- or 28-node subclass for ``order`` 4, 5, 6)
         With boundaries ``"inner"`` and ``"outer"``.
     """
-    if order not in (2, 4):
-        raise ValueError(f"order must be 2 or 4, got {order!r}")
+    if isinstance(order, bool) or order not in GEOMETRY_ORDERS:
+        raise ValueError(f"order must be one of {', '.join(map(str, GEOMETRY_ORDERS))}, got {order!r}")
     spec = MeshSpec(h, grading, layer)
     limit = _outer_size(geometry)
     if spec.h > limit:

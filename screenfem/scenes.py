@@ -3,7 +3,7 @@ r"""Scenes: what to compute, as a TOML file validated on load.
 A scene says *what* is wanted; :mod:`screenfem.runner` builds exactly what it
 needs. Sections (all keys optional unless marked *required*; unknown keys and
 sections are errors, and every error names the key path, the value and what
-is allowed, e.g. ``solver.degree = 7: must be one of 1, 2, 3, 4``)::
+is allowed, e.g. ``solver.degree = 7: must be one of 1, 2, 3, 4, 5, 6``)::
 
     [scene]     name, description
     [geometry]  kind = "annulus" (r_in, r_out, center)
@@ -192,7 +192,7 @@ _boolean = _checker("true or false", lambda v: isinstance(v, bool), bool)
 _text = _checker("a string", lambda v: isinstance(v, str), str)
 _count = _checker("an integer >= 1", lambda v: _isint(v) and v >= 1, int)
 _natural = _checker("an integer >= 0", lambda v: _isint(v) and v >= 0, int)
-_degree = _checker("one of 1, 2, 3, 4", lambda v: _isint(v) and v in (1, 2, 3, 4), int)
+_degree = _checker("one of 1, 2, 3, 4, 5, 6", lambda v: _isint(v) and v in (1, 2, 3, 4, 5, 6), int)
 
 
 def _listof(check):

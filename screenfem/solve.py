@@ -22,7 +22,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ._exceptions import NearResonanceWarning, ResonanceError, ToleranceError
-from ._validate import check_finite
+from ._validate import check_degree, check_finite
 from .analytic import RAISE_AMPLIFICATION
 from .forms import assemble_load, assemble_operators
 from .linsolve import factorize
@@ -61,8 +61,10 @@ def _operators(geometry, spec: MeshSpec, degree: int):
 
 
 def geometry_order(degree: int) -> int:
-    """Geometry order used with a Lagrange degree: quadratic for P1/P2, quartic above."""
-    return 4 if degree >= 3 else 2
+    """Geometry order used with a Lagrange degree: quadratic for P1/P2, quartic for
+    P3/P4, the degree itself for P5/P6 (an order below the degree caps the rate)."""
+    degree = check_degree(degree)
+    return 2 if degree <= 2 else 4 if degree <= 4 else degree
 
 
 def _default_inner(geometry, d0):
@@ -164,7 +166,7 @@ def solve(
     d0 : float
         Inflation: the default inner data is ``d0 r̂`` (length).
     degree : int, optional
-        Lagrange degree 1–4 (vector field, both components). Default 2 with
+        Lagrange degree 1–6 (vector field, both components). Default 2 with
         ``h``; chosen from ``tol`` otherwise.
     h : float, optional
         Element size away from the inner ring (length); graded towards it.
@@ -204,11 +206,13 @@ def solve(
         if h is None:
             raise ValueError("give either h (element size, length) or tol (relative L2 error)")
         spec = MeshSpec(h, grading, layer)
-        return _solve_fixed(geometry, spec, 2 if degree is None else degree,
+        return _solve_fixed(geometry, spec, 2 if degree is None else check_degree(degree),
                             estimate_error=estimate_error, **kw)
     tol = check_finite("tol", tol)
     if not 0.0 < tol < 0.1:
         raise ValueError(f"tol must lie in (0, 0.1), got {tol!r}")
+    if degree is not None:
+        degree = check_degree(degree)
     return _solve_to_tol(geometry, tol, degree, h, grading, layer, kw)
 
 
@@ -324,8 +328,13 @@ def _degree_for(tol: float, kappa_tilde: float) -> int:
     """Degree for a tolerance: higher degree wins once the error target is small
     (work-precision measured here), and pollution at large κ̃ favours P4 (the
     pollution term grows like κ(κh)^(2k)): at κ̃ = 50, tol = 1e-3, P3 needed
-    313 k DOFs."""
-    k = 2 if tol >= 1e-3 else 3 if tol >= 1e-6 else 4
+    313 k DOFs.
+
+    P6 from tol ≤ 1e-6 on: ``solve(tol=)`` end to end on the ring (r_in = 0.1,
+    κ̃ = 6.2, 2 shared cores) took at 1e-6 P3 36–42 s, P4 8.4–9.1 s, P6 6.9–7.5 s;
+    at 1e-8 P4 100 s, P5 50 s, P6 21 s; at 1e-9 P4 335 s, P5 127 s, P6 58 s.
+    """
+    k = 2 if tol >= 1e-3 else 3 if tol > 1e-6 else 6
     return 4 if kappa_tilde > 30 else k
 
 

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse.linalg as spla
 
-from ._validate import check_finite
+from ._validate import check_degree, check_finite
 from .linsolve import factorize
 
 __all__ = ["Spectrum", "spectrum"]
@@ -62,6 +62,7 @@ def spectrum(geometry, *, lam: float, near: float, k: int = 6, degree: int = 2, 
     if lam <= -1.0:
         raise ValueError(f"lam must be > -1, got {lam!r}")
     near = check_finite("near", near)
+    degree = check_degree(degree)
     if isinstance(k, bool) or not isinstance(k, int | np.integer) or k < 1:
         raise ValueError(f"k must be an integer >= 1, got {k!r}")
     from .meshing import MeshSpec

@@ -141,3 +141,62 @@ def test_viscous_drag_decays_exponentially():
     assert s.omegas[0] == pytest.approx(3.0 * np.exp(-5.0), rel=1e-12)
     with pytest.raises(ValueError, match="drag"):
         s.run(1, drag=-1.0)
+
+
+def _hot(small_packing, threads):
+    """The small packing squeezed a little and shaken (rebuilds, sliding, wall contacts)."""
+    p = small_packing.packing
+    s = DiskSystem(p.positions, p.radii * 1.01, p.container, small_packing.params.law,
+                   small_packing.params.numerics, threads=threads)
+    rng = np.random.default_rng(2)  # fixed seed: velocities and spins
+    s.set_velocities(rng.normal(0, 0.05, (p.n, 2)), rng.normal(0, 0.5, p.n))
+    return s
+
+
+@pytest.mark.parametrize("threads", [2, 3])
+def test_threaded_forces_match_serial(small_packing, threads):
+    serial = _hot(small_packing, 1)
+    serial.run(300)
+    par = _hot(small_packing, threads)
+    par.load_state_arrays(serial.state_arrays())
+    for s in (serial, par):
+        s.run(1)  # the same first half step, then forces serially / in chunks
+    # the chunks really split the list: some reactions go through the spill buffer
+    assert par.par_cross_start[-1] > 0
+    scale = np.abs(serial.forces).max()
+    np.testing.assert_allclose(par.forces, serial.forces, rtol=0, atol=1e-12 * scale)
+    np.testing.assert_allclose(par.torques, serial.torques, rtol=0,
+                               atol=1e-12 * np.abs(serial.torques).max())
+    np.testing.assert_array_equal(par.positions, serial.positions)
+    h_s, h_p = serial.pair_histories(), par.pair_histories()
+    assert h_s.keys() == h_p.keys()
+    for key, xi in h_s.items():
+        np.testing.assert_allclose(h_p[key], xi, rtol=1e-12, atol=1e-300)
+
+
+def test_threaded_run_is_reproducible(small_packing):
+    runs = []
+    for _ in range(2):
+        s = _hot(small_packing, 2)
+        s.run(500)
+        fire = s.relax(max_steps=300)
+        runs.append((s.state_arrays(), fire.steps))
+    (a, sa), (b, sb) = runs
+    assert sa == sb
+    for name in ("pos", "vel", "omg", "frc", "trq", "nb_xi", "w_xi", "ids"):
+        np.testing.assert_array_equal(a[name], b[name], err_msg=name)
+    # and it is the serial dynamics to rounding (a short, not yet chaotic run)
+    s1, s2 = _hot(small_packing, 1), _hot(small_packing, 2)
+    s1.run(20)
+    s2.run(20)
+    np.testing.assert_allclose(s2.positions, s1.positions, rtol=0, atol=1e-12)
+
+
+def test_threaded_overflow_and_threads_validated(small_packing):
+    p = small_packing.packing
+    num = dataclasses.replace(small_packing.params.numerics, neighbors_per_disk=1)
+    s = DiskSystem(p.positions, p.radii, p.container, small_packing.params.law, num, threads=2)
+    with pytest.raises(BufferOverflowError, match="neighbors_per_disk"):
+        s.run(5)
+    with pytest.raises(ValueError, match="threads"):
+        s.threads = 0

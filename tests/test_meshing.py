@@ -84,3 +84,77 @@ def test_quartic_lift_keeps_interpolation_optimal_where_curvature_varies():
         errs.append(np.sqrt(np.sum(diff**2 * bq.dx)))
     rate = np.polyfit(np.log(hs), np.log(errs), 1)[0]
     assert rate > 3.85, (rate, errs)
+
+
+PERTURBED = sf.PerturbedAnnulus(0.1, 1.0, modes=((3, 0.1, 0.0), (5, 0.03, 1.0)), offset=(0.1, 0.05))
+
+
+def _outer_boundary_distance(mesh, geom, n=21):
+    """RMS distance of the mesh's outer boundary (the edge map at n points per edge) from r(θ)."""
+    f = mesh.boundaries["outer"]
+    elems = mesh.f2t[0, f]
+    local = np.argmax(mesh.t2f[:, elems] == f, axis=0)
+    ref = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
+    t = np.linspace(0.0, 1.0, n)
+    pts = []
+    for j, (a, b) in enumerate(((0, 1), (1, 2), (0, 2))):
+        sel = local == j
+        if np.any(sel):
+            X = ref[a][:, None] * (1 - t) + ref[b][:, None] * t
+            pts.append(mesh._mapping().F(X, tind=elems[sel]).reshape(2, -1))
+    x = np.hstack(pts)
+    gap = np.hypot(x[0], x[1]) - geom.radius(np.arctan2(x[1], x[0]))
+    return np.sqrt(np.mean(gap**2))
+
+
+@pytest.mark.parametrize("order", [4, 5, 6])
+def test_lifted_boundary_is_order_plus_one_close_to_the_exact_curve(order):
+    """The order-q lift puts its edge nodes on the exact curve: the boundary is O(h^(q+1)) from it."""
+    hs = (0.1, 0.1 / 2**0.5, 0.05)  # asymptotic here; coarser meshes scatter by ±1 in the rate
+    gaps = [_outer_boundary_distance(mesh_geometry(PERTURBED, h, order=order), PERTURBED) for h in hs]
+    rate = np.polyfit(np.log(hs), np.log(gaps), 1)[0]
+    assert abs(rate - (order + 1)) < 0.35, (rate, gaps)
+
+
+def test_general_lift_reproduces_the_quartic_one():
+    from screenfem.meshing import MeshSpec, _lift, _lift_quartic, _mesh_cached
+
+    for geom in (PERTURBED, sf.Annulus(0.1, 1.0)):
+        mesh2 = _mesh_cached(geom, MeshSpec(0.2), True)
+        a, b = _lift_quartic(mesh2, geom), _lift(mesh2, geom, 4)
+        np.testing.assert_array_equal(a.t, b.t)
+        np.testing.assert_allclose(b.doflocs, a.doflocs, rtol=0, atol=1e-14)
+        moved = np.abs(a.doflocs - type(a).from_mesh(mesh2).doflocs).max()
+        assert moved > 1e-6  # the lift did move nodes (the comparison is not vacuous)
+
+
+@pytest.mark.parametrize("order", [3, 7, True])
+def test_bad_geometry_order(order):
+    with pytest.raises(ValueError, match="order must be one of 2, 4, 5, 6"):
+        mesh_geometry(sf.Annulus(0.1, 1.0), 0.2, order=order)
+
+
+@pytest.mark.parametrize("degree", [5, 6])
+def test_high_order_lift_keeps_interpolation_optimal_where_curvature_varies(degree):
+    """P5/P6 interpolation on the order-5/6 lift of the two-mode container: O(h^(k+1)).
+
+    Without the least-degree continuation of the edge move into the boundary
+    triangles (interior nodes left at the quadratic map) the solve's rate on this
+    container falls to ~4.4 for both degrees.
+    """
+    import skfem
+
+    from screenfem.forms import scalar_basis
+
+    def field(x):
+        return np.sin(2 * x[0]) * np.cos(3 * x[1])
+
+    hs, errs = (0.4, 0.2, 0.1), []
+    for h in hs:
+        m = sf.mesh_geometry(PERTURBED, h, order=degree)
+        b = scalar_basis(m, degree)
+        bq = skfem.CellBasis(m, b.elem, intorder=18)
+        diff = np.asarray(bq.interpolate(field(b.doflocs))) - field(np.asarray(bq.global_coordinates()))
+        errs.append(np.sqrt(np.sum(diff**2 * bq.dx)))
+    rate = np.polyfit(np.log(hs), np.log(errs), 1)[0]
+    assert rate > degree + 1 - 0.15, (rate, errs)

@@ -31,7 +31,7 @@ def base(**sections):
 # validation
 # --------------------------------------------------------------------------
 @pytest.mark.parametrize(("data", "expected"), [
-    (base(solver={"degree": 7}), "solver.degree = 7: must be one of 1, 2, 3, 4"),
+    (base(solver={"degree": 7}), "solver.degree = 7: must be one of 1, 2, 3, 4, 5, 6"),
     (base(solver={"degre": 2}), "solver.degre: unknown key; allowed: degree, field, h, tol"),
     ({**base(), "geometry": {**ANNULUS, "rout": 1.0}},
      "geometry.rout: unknown key; allowed: center, kind, r_in, r_out"),
@@ -247,7 +247,7 @@ def test_cli_run_help_and_errors(tmp_path, capsys):
     assert main([str(SCENES / "paper_profiles.toml"), "--out", str(out),
                  "--set", "solver.degree=7"]) == 1
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "solver.degree = 7: must be one of 1, 2, 3, 4" in err
+    assert err.count("\n") == 1 and "solver.degree = 7: must be one of 1, 2, 3, 4, 5, 6" in err
     assert main([str(tmp_path / "missing.toml")]) == 1
     assert capsys.readouterr().err.startswith("screenfem run: error:")
     assert main([]) == 2

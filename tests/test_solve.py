@@ -33,6 +33,47 @@ def test_l2_rate_against_closed_form(degree):
     assert errs[-1] < bound, errs
 
 
+# P5/P6 on the ring at h = 0.2 → 0.1 are pre-asymptotic: rates 5.70 and 6.55 (NGSolve's
+# own P5/P6 on the same size law: 5.74 at 0.1 → 0.05, 6.1 at 0.2 → 0.1); bounds ~2× the
+# measured errors 2.4e-7 and 1.9e-8 at h = 0.1. The slow test below sees 5.94 and 6.90.
+HIGH = {5: 5e-7, 6: 4e-8}
+
+
+@pytest.mark.parametrize("degree", [5, 6])
+def test_high_degree_against_closed_form(degree):
+    hs = (0.2, 0.1)
+    exact = sf.RadialField(RING.r_in, RING.r_out, LAM, MU)
+    errs = [sf.errors(sf.solve(RING, lam=LAM, mu=MU, degree=degree, h=h), exact).l2 for h in hs]
+    assert _rate(hs, errs) > degree + 0.2, errs
+    assert errs[-1] < HIGH[degree], errs
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("degree", "hs"), [(5, (0.05, 0.025)), (6, (0.05, 0.05 / 2**0.5))])
+def test_high_degree_rate_against_closed_form_asymptotic(degree, hs):
+    # measured 5.94 and 6.90 (P5: 3.5e5 DOFs, ~20 s; P6: 2.5e5 DOFs, ~15 s)
+    exact = sf.RadialField(RING.r_in, RING.r_out, LAM, MU)
+    errs = [sf.errors(sf.solve(RING, lam=LAM, mu=MU, degree=degree, h=h), exact).l2 for h in hs]
+    assert abs(_rate(hs, errs) - (degree + 1)) < 0.3, errs
+
+
+# the two-mode perturbed container of tests/test_geometry.py
+PERTURBED = sf.PerturbedAnnulus(0.1, 1.0, modes=((3, 0.1, 0.0), (5, 0.03, 1.0)), offset=(0.1, 0.05))
+
+
+@pytest.mark.parametrize("degree", [5, 6])
+def test_high_degree_manufactured_rate_on_perturbed_container(degree):
+    # measured 6.06 and 7.42; 4.4 for both without the least-degree continuation
+    # of the boundary move into the boundary triangles (meshing._lift)
+    ms = sf.ManufacturedField(3.0, 2.0)
+    hs, errs = (0.3, 0.2, 0.1), []
+    for h in hs:
+        sol = sf.solve(PERTURBED, lam=3.0, mu=2.0, degree=degree, h=h, body_force=ms.force,
+                       inner=ms.value, outer=ms.value)
+        errs.append(sf.errors(sol, ms).l2)
+    assert _rate(hs, errs) > degree + 1 - 0.35, errs
+
+
 def test_paper_scene_p2():
     geom = sf.Annulus(0.0083, 1.0)
     exact = sf.RadialField(0.0083, 1.0, LAM, MU)
@@ -134,8 +175,9 @@ def test_screened_case_is_quiet_and_reports_no_resonance():
 @pytest.mark.parametrize(
     ("kw", "match"),
     [
-        (dict(degree=5), "degree"),
+        (dict(degree=7), "degree must be an integer 1..6"),
         (dict(degree=0), "degree"),
+        (dict(degree=2.0), "degree"),
         (dict(h=-0.1), "h must be > 0"),
         (dict(h=5.0), "h must be <="),
         (dict(lam=-1.0), "lam"),

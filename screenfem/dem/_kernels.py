@@ -13,7 +13,7 @@ kernels only return status codes (``STATUS_*``).  The contact law lives in
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from screenfem.dem._kernels_contact import (  # noqa: F401  (re-exported entry points)
     FP_ALPHA0,
@@ -38,9 +38,14 @@ from screenfem.dem._kernels_contact import (  # noqa: F401  (re-exported entry p
     closest_on_segments,
     compute_forces,
     contact,
+    add_spills,
+    has_external,
+    pair_constants,
+    pair_rows,
+    wall_range,
     contact_stats,
 )
-from screenfem.dem._kernels_lists import rebuild, rsa_place  # noqa: F401
+from screenfem.dem._kernels_lists import make_chunks, rebuild, rsa_place  # noqa: F401
 
 
 @njit(cache=True)
@@ -56,11 +61,20 @@ def kinetic_energy(vel, omg, mass, inertia):
 # Loops over steps.  State travels as three tuples of arrays:
 #   particles = (pos, vel, omg, rad, mass, inertia, frc, trq, f_ext, t_ext, ids, w_xi, x_ref)
 #   nlist     = (nb_start, nb_j, nb_xi, old_start, old_j, old_xi,
-#                grid, cell_rank, cell_start, order, itmp, ftmp, counters)
+#                grid, cell_rank, cell_start, order, itmp, ftmp, counters, nb_rm,
+#                bounds, cross_start, cross, spill, wc_bounds, stat)
 #   wall      = (kind_and_count, wall_geom, wc_idx, wc_start, wc_seg, segs,
 #                seg_cell_start, seg_cell)
 # counters = int64[4]: (pairs needed, wall entries needed, rebuilds, unused);
 # kind_and_count = int64[2]: (wall kind, number of wall candidates).
+# nb_rm (cap, 2): pair constants (R_eff, m_eff), see pair_constants.
+# Threads: T = len(bounds) − 1 chunks of rows (see make_chunks); T = 1 is the
+# serial path.  With T > 1 each chunk computes its rows' pair forces into its
+# own disks and spills the reactions on later chunks' disks into spill[k];
+# every chunk then adds the spills aimed at its disks (in list order) and its
+# wall forces.  No atomics, no races, and sums in an order fixed by the list
+# and T alone: reproducible run to run for a given T, equal to the serial
+# result to rounding.  stat (T, 3) int64: per chunk (status, rebuild, blow-up).
 # ---------------------------------------------------------------------------
 
 
@@ -68,7 +82,8 @@ def kinetic_energy(vel, omg, mass, inertia):
 def _rebuild_all(particles, nlist, wall, skin):
     pos, vel, omg, rad, mass, inertia, frc, trq, f_ext, t_ext, ids, w_xi, x_ref = particles
     (nb_start, nb_j, nb_xi, old_start, old_j, old_xi,
-     grid, cell_rank, cell_start, order, itmp, ftmp, counters) = nlist
+     grid, cell_rank, cell_start, order, itmp, ftmp, counters, nb_rm,
+     bounds, cross_start, cross, spill, wc_bounds, stat) = nlist
     kind_and_count, wall_geom, wc_idx, wc_start, wc_seg, segs, seg_cell_start, seg_cell = wall
     st, k, nc, m = rebuild(pos, vel, omg, rad, mass, inertia, frc, trq, f_ext, t_ext, ids, w_xi,
                            x_ref, nb_start, nb_j, nb_xi, old_start, old_j, old_xi,
@@ -79,18 +94,33 @@ def _rebuild_all(particles, nlist, wall, skin):
     counters[1] = m
     counters[2] += 1
     kind_and_count[1] = nc
+    if st == STATUS_OK:
+        pair_constants(nb_start, nb_j, rad, mass, nb_rm)
+        if bounds.shape[0] > 2:
+            make_chunks(nb_start, nb_j, wc_idx, nc, bounds, cross_start, cross, wc_bounds)
     return st
 
 
 @njit(cache=True)
-def _forces_all(particles, nlist, wall, law, dt, update):
+def _prepare(particles, nlist, wall):
+    """Pair constants and chunks of the current list (on entry to a stepping loop)."""
+    rad, mass = particles[3], particles[4]
+    nb_start, nb_j, nb_rm = nlist[0], nlist[1], nlist[13]
+    pair_constants(nb_start, nb_j, rad, mass, nb_rm)
+    if nlist[14].shape[0] > 2:
+        make_chunks(nb_start, nb_j, wall[2], wall[0][1], nlist[14], nlist[15], nlist[16],
+                    nlist[18])
+
+
+@njit(cache=True)
+def _forces_all(particles, nlist, wall, law, dt, update, ext):
     pos, vel, omg, rad, mass, inertia, frc, trq, f_ext, t_ext, ids, w_xi, x_ref = particles
-    nb_start, nb_j, nb_xi = nlist[0], nlist[1], nlist[2]
+    nb_start, nb_j, nb_xi, nb_rm = nlist[0], nlist[1], nlist[2], nlist[13]
     kind_and_count, wall_geom, wc_idx, wc_start, wc_seg, segs, seg_cell_start, seg_cell = wall
     return compute_forces(pos, vel, omg, rad, mass, frc, trq, f_ext, t_ext,
-                          nb_start, nb_j, nb_xi, kind_and_count[0], wall_geom,
+                          nb_start, nb_j, nb_xi, nb_rm, kind_and_count[0], wall_geom,
                           kind_and_count[1], wc_idx, wc_start, wc_seg, segs, w_xi, law, dt,
-                          update)
+                          update, ext)
 
 
 @njit(cache=True)
@@ -99,7 +129,8 @@ def refresh(particles, nlist, wall, law, skin):
     st = _rebuild_all(particles, nlist, wall, skin)
     if st != STATUS_OK:
         return st
-    return _forces_all(particles, nlist, wall, law, law[LAW_DT], False)
+    ext = has_external(particles[8], particles[9])
+    return _forces_all(particles, nlist, wall, law, law[LAW_DT], False, ext)
 
 
 @njit(cache=True)
@@ -111,53 +142,182 @@ def _max_step2(rad, law):
     return (law[LAW_OVERLAP_LIMIT] * rmin) ** 2
 
 
+@njit(cache=True, error_model="numpy")
+def _kick_range(lo, hi, pos, vel, omg, mass, inertia, frc, trq, x_ref, dt, decay, closing,
+                opening, jump2, lim2):
+    """Velocity Verlet on disks ``lo:hi``: the closing half kick of the last step
+    (if ``closing``), then the opening half kick and drift of the next (if
+    ``opening``); returns (needs a rebuild, moved too far).
+
+    One pass over flat views so that it vectorises; the operations and their
+    order are those of separate passes.
+    """
+    n = mass.shape[0]
+    half = 0.5 * dt
+    p = pos.reshape(2 * n)
+    v = vel.reshape(2 * n)
+    f = frc.reshape(2 * n)
+    x0 = x_ref.reshape(2 * n)
+    nneed = 0
+    nbad = 0
+    for i in range(lo, hi):
+        dtfm = half / mass[i]
+        dtim = half / inertia[i]
+        fx = f[2 * i]
+        fy = f[2 * i + 1]
+        tz = trq[i]
+        vx = v[2 * i]
+        vy = v[2 * i + 1]
+        w = omg[i]
+        if closing:
+            vx = decay * (vx + dtfm * fx)
+            vy = decay * (vy + dtfm * fy)
+            w = decay * (w + dtim * tz)
+        if opening:
+            vx = decay * vx + dtfm * fx
+            vy = decay * vy + dtfm * fy
+            w = decay * w + dtim * tz
+        v[2 * i] = vx
+        v[2 * i + 1] = vy
+        omg[i] = w
+        if opening:
+            dx = dt * vx
+            dy = dt * vy
+            nbad += not (dx * dx + dy * dy <= jump2)
+            px = p[2 * i] + dx
+            py = p[2 * i + 1] + dy
+            p[2 * i] = px
+            p[2 * i + 1] = py
+            ex = px - x0[2 * i]
+            ey = py - x0[2 * i + 1]
+            nneed += ex * ex + ey * ey > lim2
+    return nneed > 0, nbad > 0
+
+
+@njit(cache=True, parallel=True)
+def _par_pairs(particles, nlist, law, dt, update, ext):
+    """Threaded :func:`pair_rows` of every chunk; statuses to ``stat[:, 0]``."""
+    pos, vel, omg, rad, mass, inertia, frc, trq, f_ext, t_ext, ids, w_xi, x_ref = particles
+    nb_start, nb_j, nb_xi, nb_rm = nlist[0], nlist[1], nlist[2], nlist[13]
+    bounds, spill, stat = nlist[14], nlist[17], nlist[19]
+    for t in prange(bounds.shape[0] - 1):
+        stat[t, 0] = pair_rows(bounds[t], bounds[t + 1], pos, vel, omg, rad, frc, trq, f_ext,
+                               t_ext, nb_start, nb_j, nb_xi, nb_rm, spill, law, dt, update, ext)
+
+
+@njit(cache=True, parallel=True)
+def _par_finish(particles, nlist, wall, law, dt, update, fixup, closing, opening, decay,
+                jump2, lim2):
+    """Per chunk, threaded: (if ``fixup``) the spilled reactions and wall forces
+    that complete the forces of :func:`_par_pairs`, then :func:`_kick_range`.
+    Fills ``stat`` (status, rebuild, blow-up)."""
+    pos, vel, omg, rad, mass, inertia, frc, trq, f_ext, t_ext, ids, w_xi, x_ref = particles
+    nb_j = nlist[1]
+    bounds, cross_start, cross = nlist[14], nlist[15], nlist[16]
+    spill, wc_bounds, stat = nlist[17], nlist[18], nlist[19]
+    kind_and_count, wall_geom, wc_idx, wc_start, wc_seg, segs, seg_cell_start, seg_cell = wall
+    for t in prange(bounds.shape[0] - 1):
+        st = STATUS_OK
+        if fixup:
+            add_spills(cross, cross_start[t], cross_start[t + 1], nb_j, spill, frc, trq)
+            st = wall_range(wc_bounds[t], wc_bounds[t + 1], pos, vel, omg, rad, mass, frc, trq,
+                            kind_and_count[0], wall_geom, wc_idx, wc_start, wc_seg, segs, w_xi,
+                            law, dt, update)
+        need = False
+        bad = False
+        if st == STATUS_OK and (closing or opening):
+            need, bad = _kick_range(bounds[t], bounds[t + 1], pos, vel, omg, mass, inertia,
+                                    frc, trq, x_ref, dt, decay, closing, opening, jump2, lim2)
+        stat[t, 0] = st
+        stat[t, 1] = need
+        stat[t, 2] = bad
+
+
+@njit(cache=True)
+def _stat_any(stat):
+    """(first non-OK status, any rebuild, any blow-up) over the chunks."""
+    st = STATUS_OK
+    need = False
+    bad = False
+    for t in range(stat.shape[0]):
+        if st == STATUS_OK:
+            st = stat[t, 0]
+        need |= stat[t, 1] != 0
+        bad |= stat[t, 2] != 0
+    return st, need, bad
+
+
+@njit(cache=True)
+def _forces_any(particles, nlist, wall, law, dt, update, ext):
+    """All forces, serially (T = 1) or threaded; returns a status code."""
+    if nlist[14].shape[0] <= 2:
+        return _forces_all(particles, nlist, wall, law, dt, update, ext)
+    _par_pairs(particles, nlist, law, dt, update, ext)
+    st, need, bad = _stat_any(nlist[19])
+    _par_finish(particles, nlist, wall, law, dt, update, True, False, False, 1.0, 0.0, 0.0)
+    sw, need, bad = _stat_any(nlist[19])
+    return st if st != STATUS_OK else sw
+
+
 @njit(cache=True)
 def run_md(particles, nlist, wall, law, skin, nsteps, drag):
     """Velocity-Verlet (LAMMPS ``nve/sphere disc``) for ``nsteps``; forces valid on entry.
 
     ``drag`` (1/s) is a global viscous damping applied exactly, v ← v·e^{−drag·dt/2}
     at each half kick (ω likewise); 0 leaves the dynamics untouched bit for bit.
-    Returns (status, steps done).
+    The closing half kick of one step and the opening half kick and drift of
+    the next run in one pass over the disks.  Serial for T = 1 chunk, else
+    threaded (see the state layout above).  Returns (status, steps done).
     """
     pos, vel, omg, rad, mass, inertia, frc, trq, f_ext, t_ext, ids, w_xi, x_ref = particles
+    _prepare(particles, nlist, wall)
+    ext = has_external(f_ext, t_ext)
     n = pos.shape[0]
     dt = law[LAW_DT]
     half = 0.5 * dt
     decay = math.exp(-drag * half)
     lim2 = (0.5 * skin) ** 2
     jump2 = _max_step2(rad, law)
+    if nsteps <= 0:
+        return STATUS_OK, 0
+    if nlist[14].shape[0] <= 2:
+        for step in range(nsteps):
+            need, bad = _kick_range(0, n, pos, vel, omg, mass, inertia, frc, trq, x_ref, dt,
+                                    decay, step > 0, True, jump2, lim2)
+            if bad:
+                return STATUS_BLOWUP, step
+            if need:
+                st = _rebuild_all(particles, nlist, wall, skin)
+                if st != STATUS_OK:
+                    return st, step
+            st = _forces_all(particles, nlist, wall, law, dt, True, ext)
+            if st != STATUS_OK:
+                return st, step
+        _kick_range(0, n, pos, vel, omg, mass, inertia, frc, trq, x_ref, dt, decay, True, False,
+                    jump2, lim2)
+        return STATUS_OK, nsteps
+    stat = nlist[19]
     for step in range(nsteps):
-        need = False
-        bad = False
-        for i in range(n):
-            dtfm = half / mass[i]
-            vel[i, 0] = decay * vel[i, 0] + dtfm * frc[i, 0]
-            vel[i, 1] = decay * vel[i, 1] + dtfm * frc[i, 1]
-            omg[i] = decay * omg[i] + half / inertia[i] * trq[i]
-            dx = dt * vel[i, 0]
-            dy = dt * vel[i, 1]
-            if not (dx * dx + dy * dy <= jump2):
-                bad = True
-            pos[i, 0] += dx
-            pos[i, 1] += dy
-            ex = pos[i, 0] - x_ref[i, 0]
-            ey = pos[i, 1] - x_ref[i, 1]
-            if ex * ex + ey * ey > lim2:
-                need = True
+        # completes the forces of the last step (none pending on entry), kicks, drifts
+        _par_finish(particles, nlist, wall, law, dt, True, step > 0, step > 0, True, decay,
+                    jump2, lim2)
+        st, need, bad = _stat_any(stat)
+        if st != STATUS_OK:
+            return st, step - 1
         if bad:
             return STATUS_BLOWUP, step
         if need:
             st = _rebuild_all(particles, nlist, wall, skin)
             if st != STATUS_OK:
                 return st, step
-        st = _forces_all(particles, nlist, wall, law, dt, True)
+        _par_pairs(particles, nlist, law, dt, True, ext)
+        st, need, bad = _stat_any(stat)
         if st != STATUS_OK:
             return st, step
-        for i in range(n):
-            dtfm = half / mass[i]
-            vel[i, 0] = decay * (vel[i, 0] + dtfm * frc[i, 0])
-            vel[i, 1] = decay * (vel[i, 1] + dtfm * frc[i, 1])
-            omg[i] = decay * (omg[i] + half / inertia[i] * trq[i])
+    _par_finish(particles, nlist, wall, law, dt, True, True, True, False, decay, jump2, lim2)
+    st, need, bad = _stat_any(stat)
+    if st != STATUS_OK:
+        return st, nsteps - 1
     return STATUS_OK, nsteps
 
 
@@ -184,6 +344,8 @@ def run_fire(particles, nlist, wall, law, skin, fp, fs, ftol, ttol, nsteps):
     |τ_i| < ``ttol``.  Returns (status, steps done).
     """
     pos, vel, omg, rad, mass, inertia, frc, trq, f_ext, t_ext, ids, w_xi, x_ref = particles
+    _prepare(particles, nlist, wall)
+    ext = has_external(f_ext, t_ext)
     n = pos.shape[0]
     lim2 = (0.5 * skin) ** 2
     jump2 = _max_step2(rad, law)
@@ -257,7 +419,7 @@ def run_fire(particles, nlist, wall, law, skin, fp, fs, ftol, ttol, nsteps):
             st = _rebuild_all(particles, nlist, wall, skin)
             if st != STATUS_OK:
                 return st, step
-        st = _forces_all(particles, nlist, wall, law, dt, True)
+        st = _forces_any(particles, nlist, wall, law, dt, True, ext)
         if st != STATUS_OK:
             return st, step
     fmax, tmax = residuals(frc, trq)

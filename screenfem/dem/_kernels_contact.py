@@ -52,7 +52,7 @@ FS_DT, FS_ALPHA, FS_NPOS, FS_NNEG, FS_STEPS = range(5)
 _FAST = {"contract"}
 
 
-@njit(cache=True, fastmath=_FAST)
+@njit(cache=True, fastmath=_FAST, error_model="numpy")
 def contact(nx, ny, delta, reff, meff, vrx, vry, wsum, xix, xiy, dt, kn, kt, gn, xgt, mu, update):
     """Hertz–Mindlin force on body i; returns (F_n, F_tx, F_ty, xi_x, xi_y).
 
@@ -128,15 +128,46 @@ def closest_on_segments(px, py, segs, seg_ids, lo, hi):
     return best, bx, by
 
 
-@njit(cache=True, fastmath=_FAST)
-def compute_forces(pos, vel, omg, rad, mass, frc, trq, f_ext, t_ext,
-                   nb_start, nb_j, nb_xi, wall_kind, wall_geom, wc_n, wc_idx, wc_start,
-                   wc_seg, segs, w_xi, law, dt, update):
-    """All contact and wall forces and torques; returns a status code.
+@njit(cache=True)
+def has_external(f_ext, t_ext):
+    """False if every external load is +0.0 (then the force loop need not read them)."""
+    for i in range(t_ext.shape[0]):
+        for v in (f_ext[i, 0], f_ext[i, 1], t_ext[i]):
+            if v != 0.0 or math.copysign(1.0, v) < 0.0:
+                return True
+    return False
 
-    ``frc`` (N, 2) and ``trq`` (N,) are overwritten (external loads included).
+
+@njit(cache=True, error_model="numpy")
+def pair_constants(nb_start, nb_j, rad, mass, nb_rm):
+    """``nb_rm[k]`` = (R_eff, m_eff) of listed pair k, the same expressions as
+    :func:`contact_stats` uses, so that the force loop divides less."""
+    n = rad.shape[0]
+    for i in range(n):
+        ri = rad[i]
+        mi = mass[i]
+        for k in range(nb_start[i], nb_start[i + 1]):
+            j = nb_j[k]
+            rj = rad[j]
+            mj = mass[j]
+            nb_rm[k, 0] = ri * rj / (ri + rj)
+            nb_rm[k, 1] = mi * mj / (mi + mj)
+
+
+# error_model="numpy": every division below is guarded, so the ZeroDivisionError
+# checks of the Python model only cost branches
+@njit(cache=True, fastmath=_FAST, error_model="numpy")
+def pair_rows(lo, end, pos, vel, omg, rad, frc, trq, f_ext, t_ext, nb_start, nb_j, nb_xi,
+              nb_rm, spill, law, dt, update, ext):
+    """Pair forces of the rows ``lo:end`` of the half list; returns a status code.
+
+    ``frc``/``trq`` of disks ``lo:end`` start from their external loads (zero
+    unless ``ext``, see :func:`has_external`) and get every pair force of
+    these rows on them; the reaction on a disk j ≥ ``end`` (another chunk's)
+    goes to ``spill[k]`` = (F_x, F_y, τ_j, 1) instead (``spill[k, 3]`` = 0:
+    no force), for :func:`add_spills`.  ``nb_rm`` holds the pair constants
+    of :func:`pair_constants`; ``update`` advances the histories by ``dt``.
     """
-    n = pos.shape[0]
     kn = law[LAW_KN]
     kt = law[LAW_KT]
     gn = law[LAW_GN]
@@ -144,15 +175,24 @@ def compute_forces(pos, vel, omg, rad, mass, frc, trq, f_ext, t_ext,
     mu = law[LAW_MU]
     olim = law[LAW_OVERLAP_LIMIT]
     status = STATUS_OK
-    for i in range(n):
-        frc[i, 0] = f_ext[i, 0]
-        frc[i, 1] = f_ext[i, 1]
-        trq[i] = t_ext[i]
-    for i in range(n):
+    # frc[lo:ini + 1] hold their external loads: every disk is initialised
+    # just before its first update (the same sums, in the same order, as a
+    # separate initialising pass), while its cache line is needed anyway
+    ini = lo - 1
+    for i in range(lo, end):
+        if i > ini:
+            ini = i
+            if ext:
+                frc[i, 0] = f_ext[i, 0]
+                frc[i, 1] = f_ext[i, 1]
+                trq[i] = t_ext[i]
+            else:
+                frc[i, 0] = 0.0
+                frc[i, 1] = 0.0
+                trq[i] = 0.0
         xi0 = pos[i, 0]
         yi0 = pos[i, 1]
         ri = rad[i]
-        mi = mass[i]
         fxi = 0.0
         fyi = 0.0
         ti = 0.0
@@ -166,18 +206,21 @@ def compute_forces(pos, vel, omg, rad, mass, frc, trq, f_ext, t_ext,
             if r2 >= rs * rs:
                 nb_xi[k, 0] = 0.0
                 nb_xi[k, 1] = 0.0
+                if j >= end:
+                    spill[k, 3] = 0.0
                 continue
             r = math.sqrt(r2)
             delta = rs - r
             if r == 0.0 or delta > olim * min(ri, rj):
                 status = STATUS_BLOWUP
+                if j >= end:
+                    spill[k, 3] = 0.0
                 continue
             inv = 1.0 / r
             nx = dx * inv
             ny = dy * inv
-            mj = mass[j]
             fn, ftx, fty, xa, xb = contact(
-                nx, ny, delta, ri * rj / rs, mi * mj / (mi + mj),
+                nx, ny, delta, nb_rm[k, 0], nb_rm[k, 1],
                 vel[i, 0] - vel[j, 0], vel[i, 1] - vel[j, 1], ri * omg[i] + rj * omg[j],
                 nb_xi[k, 0], nb_xi[k, 1], dt, kn, kt, gn, xgt, mu, update)
             if update:
@@ -187,17 +230,63 @@ def compute_forces(pos, vel, omg, rad, mass, frc, trq, f_ext, t_ext,
             fy = fn * ny + fty
             fxi += fx
             fyi += fy
-            frc[j, 0] -= fx
-            frc[j, 1] -= fy
-            cz = nx * fty - ny * ftx
-            ti -= (ri - 0.5 * delta) * cz
-            trq[j] -= (rj - 0.5 * delta) * cz
+            if j < end:
+                # the load set-up is written out twice on purpose: a shared
+                # @njit(inline="always") helper halved this kernel's speed (measured)
+                while ini < j:
+                    ini += 1
+                    if ext:
+                        frc[ini, 0] = f_ext[ini, 0]
+                        frc[ini, 1] = f_ext[ini, 1]
+                        trq[ini] = t_ext[ini]
+                    else:
+                        frc[ini, 0] = 0.0
+                        frc[ini, 1] = 0.0
+                        trq[ini] = 0.0
+                frc[j, 0] -= fx
+                frc[j, 1] -= fy
+                cz = nx * fty - ny * ftx
+                ti -= (ri - 0.5 * delta) * cz
+                trq[j] -= (rj - 0.5 * delta) * cz
+            else:
+                cz = nx * fty - ny * ftx
+                ti -= (ri - 0.5 * delta) * cz
+                spill[k, 0] = fx
+                spill[k, 1] = fy
+                spill[k, 2] = (rj - 0.5 * delta) * cz
+                spill[k, 3] = 1.0
         frc[i, 0] += fxi
         frc[i, 1] += fyi
         trq[i] += ti
+    return status
+
+
+@njit(cache=True)
+def add_spills(cross, c0, c1, nb_j, spill, frc, trq):
+    """Add the spilled reactions of pairs ``cross[c0:c1]`` (in that order) to their disks j."""
+    for q in range(c0, c1):
+        k = cross[q]
+        if spill[k, 3] != 0.0:
+            j = nb_j[k]
+            frc[j, 0] -= spill[k, 0]
+            frc[j, 1] -= spill[k, 1]
+            trq[j] -= spill[k, 2]
+
+
+@njit(cache=True, fastmath=_FAST, error_model="numpy")
+def wall_range(c0, c1, pos, vel, omg, rad, mass, frc, trq, wall_kind, wall_geom, wc_idx,
+               wc_start, wc_seg, segs, w_xi, law, dt, update):
+    """Wall forces of the wall candidates ``c0:c1``, added to frc/trq; returns a status."""
+    kn = law[LAW_KN]
+    kt = law[LAW_KT]
+    gn = law[LAW_GN]
+    xgt = law[LAW_XGT]
+    mu = law[LAW_MU]
+    olim = law[LAW_OVERLAP_LIMIT]
+    status = STATUS_OK
     if wall_kind == WALL_NONE:
         return status
-    for c in range(wc_n):
+    for c in range(c0, c1):
         i = wc_idx[c]
         ri = rad[i]
         if wall_kind == WALL_CIRCLE:
@@ -235,6 +324,24 @@ def compute_forces(pos, vel, omg, rad, mass, frc, trq, f_ext, t_ext,
         frc[i, 1] += fn * ny + fty
         trq[i] -= ri * (nx * fty - ny * ftx)
     return status
+
+
+@njit(cache=True)
+def compute_forces(pos, vel, omg, rad, mass, frc, trq, f_ext, t_ext,
+                   nb_start, nb_j, nb_xi, nb_rm, wall_kind, wall_geom, wc_n, wc_idx, wc_start,
+                   wc_seg, segs, w_xi, law, dt, update, ext):
+    """All contact and wall forces and torques, serially; returns a status code.
+
+    ``frc`` (N, 2) and ``trq`` (N,) are overwritten, external loads included
+    if ``ext`` (else they are taken as zero, see :func:`has_external`).
+    ``nb_rm`` holds the pair constants of :func:`pair_constants`.
+    """
+    n = pos.shape[0]
+    st = pair_rows(0, n, pos, vel, omg, rad, frc, trq, f_ext, t_ext, nb_start, nb_j, nb_xi,
+                   nb_rm, w_xi, law, dt, update, ext)
+    sw = wall_range(0, wc_n, pos, vel, omg, rad, mass, frc, trq, wall_kind, wall_geom, wc_idx,
+                    wc_start, wc_seg, segs, w_xi, law, dt, update)
+    return st if st != STATUS_OK else sw
 
 
 @njit(cache=True)

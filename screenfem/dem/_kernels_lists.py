@@ -282,3 +282,58 @@ def rsa_place(cand, rad, placed, n_placed, wall_kind, wall_geom, segs, grid, hea
         head[cell] = n_placed
         n_placed += 1
     return n_placed, used
+
+
+@njit(cache=True)
+def make_chunks(nb_start, nb_j, wc_idx, wc_n, bounds, cross_start, cross, wc_bounds):
+    """Split the disks into T = len(bounds) − 1 contiguous chunks for the threaded force loop.
+
+    ``bounds[t]:bounds[t + 1]`` are the rows of chunk t, balanced by disks +
+    listed pairs.  A pair whose j lies in a later chunk (the half list has
+    j > i) is a *cross* pair: ``cross[cross_start[u]:cross_start[u + 1]]``
+    lists, in list order, the cross pairs whose j is in chunk u, and
+    ``wc_bounds[t]:wc_bounds[t + 1]`` the wall candidates of chunk t.  Fixed
+    for a given list and T, so the threaded sums are reproducible.
+    """
+    n = nb_start.shape[0] - 1
+    nt = bounds.shape[0] - 1
+    total = n + nb_start[n]
+    i = 0
+    bounds[0] = 0
+    for t in range(1, nt):
+        target = (t * total) // nt
+        while i < n and i + nb_start[i] < target:
+            i += 1
+        bounds[t] = i
+    bounds[nt] = n
+    for t in range(nt + 1):
+        cross_start[t] = 0
+    for t in range(nt):
+        end = bounds[t + 1]
+        u = t + 1
+        for k in range(nb_start[bounds[t]], nb_start[end]):
+            j = nb_j[k]
+            if j >= end:
+                u = t + 1
+                while bounds[u + 1] <= j:
+                    u += 1
+                cross_start[u + 1] += 1
+    for t in range(nt):
+        cross_start[t + 1] += cross_start[t]
+    fill = cross_start[:nt].copy()
+    for t in range(nt):
+        end = bounds[t + 1]
+        for k in range(nb_start[bounds[t]], nb_start[end]):
+            j = nb_j[k]
+            if j >= end:
+                u = t + 1
+                while bounds[u + 1] <= j:
+                    u += 1
+                cross[fill[u]] = k
+                fill[u] += 1
+    c = 0
+    for t in range(nt):
+        while c < wc_n and wc_idx[c] < bounds[t]:
+            c += 1
+        wc_bounds[t] = c
+    wc_bounds[nt] = wc_n

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import os
 import statistics
 import time
 
@@ -14,7 +15,8 @@ from screenfem.dem.system import DiskSystem
 
 _LAW = ContactLaw()
 
-__all__ = ["bench_configuration", "bench_system", "jammed_configuration", "measure"]
+__all__ = ["bench_configuration", "bench_system", "default_threads", "jammed_configuration",
+           "measure"]
 
 
 def bench_configuration(n: int, seed: int = 0, spacing: float = 0.975
@@ -73,34 +75,60 @@ def jammed_configuration(n: int, seed: int = 0, cache: str | None = None
 
 
 def bench_system(n: int, seed: int = 0, law: ContactLaw = _LAW,
-                 dt: float = 1e-4, jammed: bool = False, cache: str | None = None
-                 ) -> DiskSystem:
+                 dt: float = 1e-4, jammed: bool = False, cache: str | None = None,
+                 threads: int = 1) -> DiskSystem:
     """:class:`DiskSystem` of :func:`bench_configuration` (or :func:`jammed_configuration`),
-    friction and damping on."""
+    friction and damping on, with ``threads`` chunks (:attr:`DiskSystem.threads`)."""
     if jammed:
         pos, rad, container, vel = jammed_configuration(n, seed, cache)
     else:
         pos, rad, container, vel = bench_configuration(n, seed)
-    s = DiskSystem(pos, rad, container, law, Numerics(dt=dt))
+    s = DiskSystem(pos, rad, container, law, Numerics(dt=dt), threads=threads)
     s.set_velocities(vel)
     return s
 
 
-def measure(n: int, steps: int, repeats: int = 3, seed: int = 0, jammed: bool = False,
-            cache: str | None = None) -> dict:
-    """Median particle-steps/s of ``repeats`` MD runs of ``steps`` steps (one thread).
+def default_threads() -> int:
+    """Threads of a benchmark run when none are given: ``NUMBA_NUM_THREADS`` if set, else 1."""
+    try:
+        return max(int(os.environ.get("NUMBA_NUM_THREADS", "1")), 1)
+    except ValueError:
+        return 1
 
-    Compilation and list building are excluded (a 10-step warm-up).
+
+def measure(n: int, steps: int, repeats: int = 3, seed: int = 0, jammed: bool = False,
+            cache: str | None = None, threads: int | None = None) -> dict:
+    """Median particle-steps/s of ``repeats`` MD runs of ``steps`` steps.
+
+    ``threads`` (default :func:`default_threads`) is :attr:`DiskSystem.threads`;
+    1 is the serial kernel.  Compilation and list building are excluded (a
+    10-step warm-up).  Wall-clock time is what counts; the process CPU time
+    (all threads) is reported too, as it is less sensitive to other load on
+    the machine.
     """
-    s = bench_system(n, seed, jammed=jammed, cache=cache)
+    threads = default_threads() if threads is None else int(threads)
+    s = bench_system(n, seed, jammed=jammed, cache=cache, threads=threads)
     s.run(10)
     times = []
+    cpu = []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         s.run(steps)
         times.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
     t = statistics.median(times)
     return {"n": n, "steps": steps, "repeats": repeats, "seconds_median": t,
-            "particle_steps_per_s": n * steps / t, "threads": 1,
+            "particle_steps_per_s": n * steps / t, "threads": threads,
+            "numba_threads": _numba_threads(threads),
+            "cpu_seconds_median": statistics.median(cpu),
             "rebuilds": int(s.counters[2]), "kinetic_energy": s.kinetic_energy(),
             "configuration": "jammed" if jammed else "lattice"}
+
+
+def _numba_threads(threads: int) -> int:
+    """numba threads a run with ``threads`` chunks uses (1 for the serial kernel)."""
+    if threads <= 1:
+        return 1
+    import numba
+
+    return min(threads, numba.config.NUMBA_NUM_THREADS)

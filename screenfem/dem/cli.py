@@ -54,7 +54,8 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--steps", type=_positive_int, default=1000, help="MD steps per repeat")
     b.add_argument("--repeats", type=_positive_int, default=3, help="repeats (median reported)")
     b.add_argument("--threads", type=_positive_int, default=None,
-                   help="numba threads (the kernels are single-threaded; recorded only)")
+                   help="threads of the force kernel (default: NUMBA_NUM_THREADS if set, "
+                   "else 1 = the serial kernel; 2 threads measured slower here)")
     b.add_argument("--seed", type=int, default=0)
     b.add_argument("--json", action="store_true", help="print one JSON object only")
     r = sub.add_parser("run", help="full protocol: compress, inflate, deflate")
@@ -85,7 +86,7 @@ def _bench(args) -> int:
         import numba
 
         numba.set_num_threads(min(args.threads, numba.config.NUMBA_NUM_THREADS))
-    res = measure(args.n, args.steps, args.repeats, args.seed)
+    res = measure(args.n, args.steps, args.repeats, args.seed, threads=args.threads)
     res["threads_requested"] = args.threads
     if args.json:
         print(json.dumps(res))

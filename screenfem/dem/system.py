@@ -122,10 +122,13 @@ class DiskSystem:
         The fixed wall, or ``None`` for free space (used by conservation tests).
     law, numerics
         Contact law and numerical settings; ``numerics.dt`` must be set.
+    threads
+        Chunks of the threaded force loop and integrator (numba threads, see
+        :attr:`threads`); 1 (default) is the serial path.
     """
 
     def __init__(self, positions, radii, container: Container | None, law: ContactLaw,
-                 numerics: Numerics):
+                 numerics: Numerics, threads: int = 1):
         pos = np.array(positions, dtype=np.float64)
         rad = np.array(radii, dtype=np.float64)
         n = rad.shape[0]
@@ -168,6 +171,8 @@ class DiskSystem:
         self.old_start = np.zeros(n + 1, dtype=np.int64)
         self.old_j = np.zeros(cap, dtype=np.int32)
         self.old_xi = np.zeros((cap, 2))
+        self.nb_rm = np.zeros((cap, 2))  # pair constants, recomputed on every kernel entry
+        self.threads = threads
         self.order = np.zeros(n, dtype=np.int64)
         self.itmp = np.zeros(n, dtype=np.int64)
         self.ftmp = np.zeros(n)
@@ -185,6 +190,37 @@ class DiskSystem:
         self.forces_valid = False
 
     # ---------------------------------------------------------------- setup
+    @property
+    def threads(self) -> int:
+        """Number of threads (chunks) of the force loop and integrator.
+
+        1 is the serial path, bit-for-bit reproducible.  T > 1 splits the disks
+        into T chunks worked on by numba threads (``numba.set_num_threads``,
+        at most ``NUMBA_NUM_THREADS``) without atomics; the sums then run in
+        an order fixed by the neighbour list and T, so a run is reproducible
+        run to run for the same T, and equal to the serial one to rounding.
+        """
+        return self._threads
+
+    @threads.setter
+    def threads(self, value: int) -> None:
+        if int(value) != value or value < 1:
+            raise ValueError(f"threads={value!r} is invalid; valid range: integer >= 1")
+        self._threads = t = int(value)
+        cap = self.nb_j.shape[0] if t > 1 else 1
+        self.par_bounds = np.zeros(t + 1, dtype=np.int64)
+        self.par_cross_start = np.zeros(t + 1, dtype=np.int64)
+        self.par_cross = np.zeros(cap, dtype=np.int64)
+        self.par_spill = np.zeros((cap, 4))
+        self.par_wc_bounds = np.zeros(t + 1, dtype=np.int64)
+        self.par_stat = np.zeros((t, 3), dtype=np.int64)
+
+    def _use_threads(self) -> None:
+        if self._threads > 1:
+            import numba
+
+            numba.set_num_threads(min(self._threads, numba.config.NUMBA_NUM_THREADS))
+
     def _update_masses(self) -> None:
         self.mass[:] = self.law.density * math.pi * self.rad**2
         self.inertia[:] = 0.5 * self.mass * self.rad**2
@@ -239,7 +275,8 @@ class DiskSystem:
                      self.trq, self.f_ext, self.t_ext, self.ids, self.w_xi, self.x_ref)
         nlist = (self.nb_start, self.nb_j, self.nb_xi, self.old_start, self.old_j, self.old_xi,
                  self.grid, self.cell_rank, self.cell_start, self.order, self.itmp, self.ftmp,
-                 self.counters)
+                 self.counters, self.nb_rm, self.par_bounds, self.par_cross_start,
+                 self.par_cross, self.par_spill, self.par_wc_bounds, self.par_stat)
         wall = (self.wall_state, self.wall_geom, self.wc_idx, self.wc_start, self.wc_seg,
                 self.segs, self.seg_cell_start, self.seg_cell)
         return particles, nlist, wall
@@ -282,6 +319,7 @@ class DiskSystem:
 
     def _call(self, fn, *args):
         """Run a stepping kernel, regridding when the disks outgrew the cells."""
+        self._use_threads()
         while True:
             st, steps = fn(*self._tuples(), self.law_array, self.numerics.skin, *args)
             if st != _GRID:

@@ -1,0 +1,141 @@
+r"""Lagrange triangles of any degree for scikit-fem (it ships P1–P4 only).
+
+The degree-k element has its nodes on the equispaced lattice of the
+reference triangle (0, 0), (1, 0), (0, 1): the point with barycentric
+multi-index m = (m₀, m₁, m₂), m₀ + m₁ + m₂ = k, sits at (m₁/k, m₂/k). Its
+nodal basis function has Silvester's closed form
+
+.. math::  \phi_m = \prod_{c=0}^{2} \prod_{a=0}^{m_c - 1} \frac{k\lambda_c - a}{a + 1},
+           \qquad \lambda_0 = 1 - x - y,\ \lambda_1 = x,\ \lambda_2 = y,
+
+which is 1 at its node and vanishes at every other lattice point (one of
+the factors kλ_c − a is zero there). Evaluating the product needs no
+Vandermonde inverse, so the basis is exact to rounding at every degree
+(the Lebesgue constant of equispaced nodes grows with k but stays modest
+up to k = 6: 3.5, 5.5, 8.7 at k = 4, 5, 6).
+
+Node ordering is scikit-fem's (:class:`skfem.ElementTriP4`): the three
+vertices; then the k − 1 nodes of each edge (0, 1), (1, 2), (0, 2), from the
+first vertex of the edge to the second; then the interior nodes, row by row
+(y outer, x inner). scikit-fem's triangle meshes sort their connectivity so
+that every local edge runs from the lower to the higher global vertex:
+neighbouring elements then see the edge nodes of a shared edge in the same
+order, and the facet DOFs are continuous without any orientation flip.
+"""
+
+import functools
+
+import numpy as np
+from skfem.element.element_h1 import ElementH1
+from skfem.refdom import RefTri
+
+__all__ = ["ElementTriP5", "ElementTriP6", "ElementTriPk", "lagrange_triangle", "lattice"]
+
+
+def lattice(k: int) -> np.ndarray:
+    """Barycentric multi-indices (m₀, m₁, m₂) of the degree-k nodes, shape (N, 3), in DOF order."""
+    idx = [(k, 0, 0), (0, k, 0), (0, 0, k)]
+    idx += [(k - t, t, 0) for t in range(1, k)]  # edge 0 -> 1
+    idx += [(0, k - t, t) for t in range(1, k)]  # edge 1 -> 2
+    idx += [(k - t, 0, t) for t in range(1, k)]  # edge 0 -> 2
+    idx += [(k - i - j, i, j) for j in range(1, k - 1) for i in range(1, k - j)]  # interior
+    return np.array(idx, dtype=int)
+
+
+#: Point sets up to this size keep their factor tables (42 doubles a point at k = 6,
+#: 17 MB at the limit) for the next call: scikit-fem asks for the N basis functions
+#: one at a time at the same points. Larger sets compute each function's factors.
+_CACHE_POINTS = 50_000
+
+
+def _tables(X, k):
+    """vals[c, m] = ∏_{a<m} (kλ_c − a)/(a + 1) for m = 0..k and its derivative dvals in λ_c."""
+    x, y = X[0], X[1]
+    lam = np.stack([1.0 - x - y, x, y])
+    vals = np.empty((3, k + 1) + x.shape)
+    dvals = np.empty_like(vals)
+    vals[:, 0], dvals[:, 0] = 1.0, 0.0
+    for a in range(k):
+        f = (k * lam - a) / (a + 1)
+        dvals[:, a + 1] = dvals[:, a] * f + vals[:, a] * (k / (a + 1))
+        vals[:, a + 1] = vals[:, a] * f
+    return vals, dvals
+
+
+def _factor(lam, m, k):
+    """∏_{a<m} (kλ − a)/(a + 1) and its derivative in λ (one entry of :func:`_tables`)."""
+    p = np.ones_like(lam)
+    dp = np.zeros_like(lam)
+    for a in range(m):
+        f = (k * lam - a) / (a + 1)
+        dp = dp * f + p * (k / (a + 1))
+        p = p * f
+    return p, dp
+
+
+class ElementTriPk(ElementH1):
+    """Lagrange triangle of degree ``k`` on equispaced nodes (see the module docstring).
+
+    Subclass with ``class ElementTriP7(ElementTriPk, degree=7)``, or get one from
+    :func:`lagrange_triangle`.
+    """
+
+    refdom = RefTri
+    nodal_dofs = 1
+
+    def __init_subclass__(cls, degree: int, **kwargs):
+        super().__init_subclass__(**kwargs)
+        k = int(degree)
+        if k < 1:
+            raise ValueError(f"degree must be >= 1, got {degree!r}")
+        cls.maxdeg = k
+        cls.facet_dofs = k - 1
+        cls.interior_dofs = (k - 1) * (k - 2) // 2
+        cls.dofnames = ["u"] * (1 + cls.facet_dofs + cls.interior_dofs)
+        cls._multi = lattice(k)
+        cls.doflocs = cls._multi[:, 1:] / k
+
+    def _factors(self, X, m):
+        """(value, λ-derivative) of the three factors of the function with multi-index m."""
+        last = getattr(self, "_last", None)
+        if last is not None and last[0].shape == X.shape and np.array_equal(last[0], X):
+            vals, dvals = last[1]
+        elif X[0].size <= _CACHE_POINTS:
+            vals, dvals = _tables(X, self.maxdeg)
+            self._last = (X.copy(), (vals, dvals))
+        else:
+            lam = (1.0 - X[0] - X[1], X[0], X[1])
+            return [_factor(lam[c], m[c], self.maxdeg) for c in range(3)]
+        return [(vals[c, m[c]], dvals[c, m[c]]) for c in range(3)]
+
+    def lbasis(self, X, i):
+        X = np.asarray(X, dtype=float)
+        if not 0 <= i < len(self._multi):
+            self._index_error()
+        (p0, d0), (p1, d1), (p2, d2) = self._factors(X, self._multi[i])
+        p12 = p1 * p2
+        phi = p0 * p12
+        # ∂/∂x = ∂/∂λ₁ − ∂/∂λ₀, ∂/∂y = ∂/∂λ₂ − ∂/∂λ₀
+        g0 = d0 * p12
+        dphi = np.array([p0 * d1 * p2 - g0, p0 * p1 * d2 - g0])
+        return phi, dphi
+
+
+class ElementTriP5(ElementTriPk, degree=5):
+    """Piecewise quintic Lagrange element (21 nodes)."""
+
+
+class ElementTriP6(ElementTriPk, degree=6):
+    """Piecewise sextic Lagrange element (28 nodes)."""
+
+
+_NAMED = {5: ElementTriP5, 6: ElementTriP6}
+
+
+@functools.cache
+def lagrange_triangle(k: int) -> type:
+    """The element class of degree ``k`` ≥ 1 (ElementTriP5/P6 for 5/6; built on demand otherwise)."""
+    if k in _NAMED:
+        return _NAMED[k]
+    return type(f"ElementTriP{k}Lattice", (ElementTriPk,), {"__doc__": f"Degree-{k} Lagrange triangle."},
+                degree=k)
