@@ -283,81 +283,17 @@ def _read(path: Path):
     return dataclasses.replace(m2, doflocs=doflocs).with_boundaries(boundaries)
 
 
-# local (vertex a, vertex b, edge nodes at t = 1/4, 1/2, 3/4 from a to b) of the
-# three edges of a 15-node triangle in scikit-fem's ElementTriP4 numbering;
-# its nodes 12-14 are interior
-_P4_EDGES = ((0, 1, 3, 4, 5), (1, 2, 6, 7, 8), (0, 2, 9, 10, 11))
-_P4_FACE = (12, 13, 14)
-
-
-def _lift_quartic(mesh2, geometry):
-    """Quartic-geometry mesh (15-node triangles) from a quadratic one.
-
-    Every node is first placed by the quadratic map; then the nodes of
-    boundary facets are moved onto the exact curve where the geometry knows
-    it (vertices too: gmsh put them on its spline, not on the exact curve),
-    and the interior nodes of each boundary triangle follow the polynomial
-    of least degree that continues the edge move δ(t) = t(1−t)(c0 + c1 s +
-    c2 s²), s = 2t − 1, into the triangle: λ_aλ_b(c0 + c1(λ_b − λ_a) +
-    c2(λ_b − λ_a)²), zero on the other two edges.  The O(h³) cubic part of
-    δ (c1, from the change of curvature along the edge) then stays cubic;
-    leaving the interior nodes where the quadratic map put them (or any
-    blending that makes it quartic) leaves 4th derivatives of the map O(h³)
-    instead of O(h⁴) (Lenoir's condition) and costs half an order: P3/P4
-    rates 3.6/4.55 on a two-mode perturbed container, 4.0/5.2 with this.
-    Circles hid it: constant curvature has no cubic part.
-    """
-    from skfem import ElementTriP4, MeshTri2
-
-    @dataclasses.dataclass(repr=False)
-    class MeshTri4(MeshTri2):
-        elem: type = ElementTriP4
-
-    m4 = MeshTri4.from_mesh(mesh2).with_boundaries(mesh2.boundaries)
-    quad = m4.doflocs
-    doflocs = quad.copy()
-    edofs = m4.dofs.element_dofs
-    ref = ElementTriP4.doflocs[list(_P4_FACE)]
-    bary = np.stack([1.0 - ref[:, 0] - ref[:, 1], ref[:, 0], ref[:, 1]])  # (3 vertices, 3 nodes)
-    for name in ("inner", "outer"):
-        project = getattr(geometry, f"project_{name}")
-        facets = m4.boundaries[name]
-        dofs = np.concatenate([np.unique(m4.facets[:, facets]),
-                               m4.dofs.get_facet_dofs(facets).flatten()])
-        moved = project(quad[:, dofs])
-        if moved is None:
-            continue
-        doflocs[:, dofs] = moved
-        elems = m4.f2t[0, facets]
-        for j, (a, b, e1, e2, e3) in enumerate(_P4_EDGES):
-            on = m4.t2f[j, elems] == facets
-            if not np.any(on):
-                continue
-            e = edofs[:, elems[on]]
-            # the edge move δ(t) = t(1-t)(c0 + c1 s + c2 s²), s = 2t - 1, from its
-            # values at t = 1/4, 1/2, 3/4 ...
-            d1, d2, d3 = (doflocs[:, e[k]] - quad[:, e[k]] for k in (e1, e2, e3))
-            c0 = 4.0 * d2
-            c1 = 16.0 * (d3 - d1) / 3.0
-            c2 = 4.0 * (8.0 * (d1 + d3) / 3.0 - c0)
-            for k, node in enumerate(_P4_FACE):
-                # ... continued by the polynomial of least degree in each term
-                la, lb = bary[a, k], bary[b, k]
-                sd = lb - la
-                doflocs[:, e[node]] += la * lb * (c0 + c1 * sd + c2 * sd * sd)
-    return dataclasses.replace(m4, doflocs=doflocs).with_boundaries(mesh2.boundaries)
-
-
 @functools.cache
 def _mesh_class(order: int):
     """``MeshTri2`` subclass whose geometry is the degree-``order`` Lagrange map."""
-    from skfem import MeshTri2
+    from skfem import ElementTriP4, MeshTri2
 
     from ._lagrange import lagrange_triangle
 
+    # order 4: scikit-fem's own P4 (same nodes and node order, faster basis)
     @dataclasses.dataclass(repr=False)
     class MeshTriQ(MeshTri2):
-        elem: type = lagrange_triangle(order)
+        elem: type = ElementTriP4 if order == 4 else lagrange_triangle(order)
 
     MeshTriQ.__name__ = MeshTriQ.__qualname__ = f"MeshTri{order}"
     return MeshTriQ
@@ -372,18 +308,23 @@ def _edge_fit(order: int):
 
 
 def _lift(mesh2, geometry, order: int):
-    """Geometry of any ``order`` ≥ 3 from a quadratic mesh, by :func:`_lift_quartic`'s recipe.
+    """Geometry of any ``order`` ≥ 3 (15-node triangles for 4) from a quadratic mesh.
 
     All nodes of the degree-``order`` lattice are placed by the quadratic map;
     vertices and edge nodes of boundary facets are moved onto the exact curve
-    (where the geometry knows it); the move δ(t) = t(1−t) Σ_{j<q−1} c_j s^j,
+    where the geometry knows it (vertices too: gmsh put them on its spline,
+    not on the exact curve); the move δ(t) = t(1−t) Σ_{j<q−1} c_j s^j,
     s = 2t − 1, of each boundary edge (a, b) — fitted to its q − 1 edge nodes —
     is continued into the triangle by the polynomial of least degree,
-    λ_aλ_b Σ c_j (λ_b − λ_a)^j, which vanishes on the other two edges. For
-    ``order=4`` it equals :func:`_lift_quartic` to rounding (that one is used
-    for P3/P4, unchanged). Leaving the interior nodes at the quadratic map
-    instead drops P5 and P6 alike to L2 rate ≈ 4.4 on the two-mode perturbed
-    container (6.1 and 7.4 with the continuation).
+    λ_aλ_b Σ c_j (λ_b − λ_a)^j, which vanishes on the other two edges.
+
+    The O(h³) cubic part of δ (c1, from the change of curvature along the
+    edge) then stays cubic. Leaving the interior nodes where the quadratic map
+    put them (or any blending that raises that part's degree) leaves the
+    map's higher derivatives O(h³) instead of O(h^q) (Lenoir's condition) and
+    costs half an order or more: P3/P4 rates 3.6/4.55 and P5/P6 ≈ 4.4 on a
+    two-mode perturbed container, 4.0/5.1/6.1/7.4 with the continuation.
+    Circles hid it: constant curvature has no cubic part.
     """
     from ._lagrange import lattice
 
@@ -429,7 +370,7 @@ def _mesh_order(geometry, spec: MeshSpec, use_disk: bool, order: int):
     mesh2 = _mesh_cached(geometry, spec, use_disk)
     if order == 2:
         return mesh2
-    return _lift_quartic(mesh2, geometry) if order == 4 else _lift(mesh2, geometry, order)
+    return _lift(mesh2, geometry, order)
 
 
 @functools.lru_cache(maxsize=32)

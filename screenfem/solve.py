@@ -266,8 +266,9 @@ def _solve_fixed(geometry, spec, degree, *, lam, mu, mu_odd, d0, body_force, inn
         fixed += [dofs, dofs + n]
     fixed = np.unique(np.concatenate(fixed))
     free = np.setdiff1d(np.arange(K.shape[0]), fixed)
-    Kii = K[free][:, free]
-    rhs = F[free] - K[free][:, fixed] @ u[fixed]
+    Kf = K[free]  # row slice once: it is ~15 % of a P6 solve
+    Kii = Kf[:, free]
+    rhs = F[free] - Kf[:, fixed] @ u[fixed]
     lu = factorize(Kii, backend=backend, symmetric=(mu_odd == 0.0))
     ui = lu.solve(rhs)
     res = np.linalg.norm(Kii @ ui - rhs)

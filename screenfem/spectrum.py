@@ -76,10 +76,10 @@ def spectrum(geometry, *, lam: float, near: float, k: int = 6, degree: int = 2, 
     Mii = ops.M[free][:, free]
     sigma = near
     try:
-        lu = factorize((K0 - sigma * Mii).tocsr())
+        lu = factorize((K0 - sigma * Mii).tocsr(), symmetric=True)
     except Exception:  # the shift is an eigenvalue: factorisation breaks down
         sigma = near * (1 + 1e-10) + 1e-12
-        lu = factorize((K0 - sigma * Mii).tocsr())
+        lu = factorize((K0 - sigma * Mii).tocsr(), symmetric=True)
     op = spla.LinearOperator(K0.shape, matvec=lu.solve, dtype=float)
     k = min(k, len(free) - 2)
     vals, vecs = spla.eigsh(K0, k=k, M=Mii, sigma=sigma, OPinv=op, which="LM")

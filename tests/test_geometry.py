@@ -20,7 +20,7 @@ GEOMETRIES = {k: v for k, v in load_example("geometry_rates").GEOMETRIES.items()
     "degree", [1, 2, pytest.param(3, id="3"), pytest.param(4, id="4")])
 def test_manufactured_rates_on_every_geometry(name, degree):
     # the two-mode perturbed container needs the quartic lift's polynomial
-    # continuation of the edge move (meshing._lift_quartic): 3.6/4.55 without
+    # continuation of the edge move (meshing._lift): 3.6/4.55 without
     geom = GEOMETRIES[name]
     # μ = 2 lies below the first eigenvalue of every domain here: a resonance
     # would test the spectrum's position, not the discretisation.

@@ -116,16 +116,19 @@ def test_lifted_boundary_is_order_plus_one_close_to_the_exact_curve(order):
     assert abs(rate - (order + 1)) < 0.35, (rate, gaps)
 
 
-def test_general_lift_reproduces_the_quartic_one():
-    from screenfem.meshing import MeshSpec, _lift, _lift_quartic, _mesh_cached
+def test_lift_moves_only_boundary_triangles_and_keeps_the_triangulation():
+    from screenfem.meshing import MeshSpec, _lift, _mesh_cached
 
     for geom in (PERTURBED, sf.Annulus(0.1, 1.0)):
         mesh2 = _mesh_cached(geom, MeshSpec(0.2), True)
-        a, b = _lift_quartic(mesh2, geom), _lift(mesh2, geom, 4)
-        np.testing.assert_array_equal(a.t, b.t)
-        np.testing.assert_allclose(b.doflocs, a.doflocs, rtol=0, atol=1e-14)
-        moved = np.abs(a.doflocs - type(a).from_mesh(mesh2).doflocs).max()
-        assert moved > 1e-6  # the lift did move nodes (the comparison is not vacuous)
+        lifted = _lift(mesh2, geom, 4)
+        np.testing.assert_array_equal(lifted.t, mesh2.t)
+        quad = type(lifted).from_mesh(mesh2).doflocs
+        moved = np.abs(lifted.doflocs - quad).max(axis=0) > 1e-14
+        assert moved.any()  # the lift did move nodes
+        # only nodes of triangles with a boundary facet move (interior map = quadratic)
+        bnd = np.unique(np.concatenate([lifted.f2t[0, f] for f in lifted.boundaries.values()]))
+        assert not moved[np.setdiff1d(lifted.dofs.element_dofs, lifted.dofs.element_dofs[:, bnd])].any()
 
 
 @pytest.mark.parametrize("order", [3, 7, True])
