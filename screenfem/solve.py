@@ -93,16 +93,31 @@ def _boundary_values(basis, name, g):
     return dofs, val
 
 
-def _nearest_eigenvalue(lu, Kii, Mii, mu, iters=4, seed=0):
-    """Block (2) inverse iteration + Rayleigh–Ritz: eigenvalue of (A+λB, M) nearest μ."""
+def _nearest_eigenvalue(lu, Kii, Mii, mu, block=4, max_iters=8, rtol=1e-2, seed=0):
+    """Block inverse iteration + Rayleigh–Ritz: eigenvalue of (A+λB, M) nearest μ.
+
+    ``Kii`` is the shifted matrix K − μM that ``lu`` factorises. The block holds
+    two pairs: the non-radial eigenvalues are double, and with a block of two,
+    μ between two pairs gave a Ritz value mixing both (154.45 reported for
+    μ = 154.2, between 151.73 and 156.79: amplification 620 instead of 61).
+    Iterates until the nearest Ritz value changes by less than ``rtol`` × |μ − μ_n|.
+    """
     rng = np.random.default_rng(seed)  # fixed seed: reproducible diagnostics
-    Y = rng.standard_normal((Kii.shape[0], 2))
-    for _ in range(iters):
+    Y = rng.standard_normal((Kii.shape[0], block))
+    prev = math.nan
+    for it in range(max_iters):
         Y = lu.solve(Mii @ Y)
         Y, _ = np.linalg.qr(Y)
-    Kr, Mr = Y.T @ (Kii @ Y), Y.T @ (Mii @ Y)
-    nu = np.linalg.eigvals(np.linalg.solve(Mr, Kr)).real
-    return mu + nu[np.argmin(np.abs(nu))]
+        if it == 0:
+            continue
+        Kr, Mr = Y.T @ (Kii @ Y), Y.T @ (Mii @ Y)
+        nu = np.linalg.eigvals(np.linalg.solve(Mr, Kr)).real
+        near = mu + nu[np.argmin(np.abs(nu))]
+        # 1 % of the distance |μ − μ_n|: the amplification to 1 %, cheap far away
+        if abs(near - prev) <= max(rtol * abs(near - mu), 1e-12 * abs(near)):
+            break
+        prev = near
+    return near
 
 
 def _weyl_spacing(area: float, lam: float) -> float:

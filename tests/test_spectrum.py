@@ -64,3 +64,15 @@ def test_spectrum_validation():
         sf.spectrum(RING, lam=LAM, near=MU, k=0, h=0.2)
     with pytest.raises(ValueError, match="lam"):
         sf.spectrum(RING, lam=-1.0, near=MU, h=0.2)
+
+
+@pytest.mark.parametrize("mu", [153.0, 154.2, 155.0])
+def test_solve_reports_the_nearest_eigenvalue_between_two_double_ones(mu):
+    # paper scene: double eigenvalues 151.73 and 156.79 bracket these μ; the
+    # estimate of every solve must pick the nearest, not a mixture of both pairs
+    geom = sf.Annulus(0.0083, 1.0)
+    eig = sf.spectrum(geom, lam=LAM, near=mu, k=6, degree=3, h=0.1).eigenvalues
+    nearest = eig[np.argmin(np.abs(eig - mu))]
+    sol = sf.solve(geom, lam=LAM, mu=mu, degree=3, h=0.1)
+    assert sol.nearest_eigenvalue == pytest.approx(nearest, rel=1e-5)
+    assert sol.amplification == pytest.approx(nearest / abs(nearest - mu), rel=1e-3)
