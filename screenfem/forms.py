@@ -23,6 +23,7 @@ of one pass per bilinear form, so that sweeps over λ and μ cost a sparse sum
 and a factorisation, never an assembly.
 """
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -71,29 +72,62 @@ def scalar_basis(mesh, degree: int, intorder: int | None = None):
 
 @dataclass(frozen=True, eq=False)
 class Operators:
-    """A, B, M of the module docstring for one mesh and degree (CSR, 2N × 2N).
+    """A, B, M of the module docstring for one mesh and degree.
+
+    Stored as the four scalar matrices' values on their shared CSR pattern;
+    the 2N × 2N CSR forms are built on first use only (the solver's reduced
+    system gathers from the scalar values directly, :mod:`screenfem._reduced`).
 
     Attributes
     ----------
     basis : skfem.CellBasis
         The scalar basis; ``basis.N`` scalar DOFs per component.
-    A, B, M : scipy.sparse.csr_matrix
-        ∇:∇, div·div and mass operators, component-major ordering.
+    indptr, indices : numpy.ndarray
+        CSR pattern of the scalar N × N matrices (sorted column indices).
+    data : numpy.ndarray, shape (4, nnz)
+        Values of D_xx, D_xy, D_yy and M_s on that pattern.
     seconds : float
         Wall time of the assembly.
     """
 
     basis: object
-    A: sp.csr_matrix
-    B: sp.csr_matrix
-    M: sp.csr_matrix
+    indptr: np.ndarray
+    indices: np.ndarray
+    data: np.ndarray
     seconds: float = 0.0
-    _pattern: tuple = field(default=(), repr=False)
+    _inverse: np.ndarray = field(default=None, repr=False)
 
     @property
     def n(self) -> int:
         """Scalar DOFs per component."""
         return self.basis.N
+
+    def scalar(self, values) -> sp.csr_matrix:
+        """The N × N CSR matrix with ``values`` (shape (nnz,)) on the scalar pattern."""
+        return sp.csr_matrix((values, self.indices, self.indptr), shape=(self.n, self.n))
+
+    @functools.cached_property
+    def A(self) -> sp.csr_matrix:
+        """∇:∇, diag(D_xx + D_yy, D_xx + D_yy) (CSR, 2N × 2N)."""
+        L = self.scalar(self.data[0] + self.data[2])
+        return sp.block_diag([L, L], format="csr")
+
+    @functools.cached_property
+    def B(self) -> sp.csr_matrix:
+        """div·div, [[D_xx, D_xy], [D_yx, D_yy]] (CSR, 2N × 2N)."""
+        Dxx, Dxy, Dyy = (self.scalar(self.data[k]) for k in range(3))
+        return sp.bmat([[Dxx, Dxy], [Dxy.T, Dyy]], format="csr")
+
+    @functools.cached_property
+    def M(self) -> sp.csr_matrix:
+        """Mass, diag(M_s, M_s) (CSR, 2N × 2N)."""
+        Ms = self.scalar(self.data[3])
+        return sp.block_diag([Ms, Ms], format="csr")
+
+    @property
+    def area(self) -> float:
+        """∫ 1 dx over the mesh (the sum of all scalar mass entries)."""
+        return float(self.data[3].sum())
 
     def stiffness(self, lam: float, mu: float) -> sp.csr_matrix:
         """K = A + λB − μM."""
@@ -102,12 +136,12 @@ class Operators:
     @property
     def E(self) -> sp.csr_matrix:
         """Odd operator ∫(ε d)·v with ε the rotation by +90°: [[0, −M_s], [M_s, 0]]."""
-        n = self.n
-        Ms = self.M[:n, :n]
+        Ms = self.scalar(self.data[3])
         return sp.bmat([[None, -Ms], [Ms, None]], format="csr")
 
-    def weighted_mass(self, weight) -> sp.csr_matrix:
-        """∫ w(x) d·v for a callable w: points (2, ...) → values (...) (e.g. μ(x))."""
+    def weighted_mass_values(self, weight) -> np.ndarray:
+        """Values of the scalar ∫ w(x) φ_j φ_i on the pattern for a callable w:
+        points (2, ...) → values (...) (e.g. μ(x)); shape (nnz,)."""
         basis = self.basis
         x = np.asarray(basis.global_coordinates())
         w = np.asarray(weight(x), dtype=float)
@@ -118,21 +152,46 @@ class Operators:
         nb = basis.Nbfun
         phi = np.stack([np.asarray(basis.basis[i][0]) for i in range(nb)])
         local = np.einsum("ieq,jeq,eq->ije", phi, phi, w * basis.dx, optimize=True)
-        indptr, indices, inverse = self._pattern
-        data = np.bincount(inverse, weights=local.ravel(), minlength=len(indices))
-        Ms = sp.csr_matrix((data, indices, indptr), shape=(self.n, self.n))
+        return np.bincount(self._inverse, weights=local.ravel(), minlength=len(self.indices))
+
+    def weighted_mass(self, weight) -> sp.csr_matrix:
+        """∫ w(x) d·v for a callable w: points (2, ...) → values (...) (e.g. μ(x))."""
+        Ms = self.scalar(self.weighted_mass_values(weight))
         return sp.block_diag([Ms, Ms], format="csr")
 
 
 def _pattern(element_dofs: np.ndarray, n: int):
-    """CSR pattern of the scalar matrices and the map from local entries into it."""
-    nb = element_dofs.shape[0]
-    rows = np.broadcast_to(element_dofs[:, None, :], (nb, nb, element_dofs.shape[1])).ravel()
-    cols = np.broadcast_to(element_dofs[None, :, :], (nb, nb, element_dofs.shape[1])).ravel()
-    keys = rows.astype(np.int64) * n + cols
-    uniq, inverse = np.unique(keys, return_inverse=True)
-    indptr = np.searchsorted(uniq // n, np.arange(n + 1))
-    return indptr, (uniq % n).astype(np.int32), inverse
+    """CSR pattern of the scalar matrices and the map from local entries into it.
+
+    Local entry (i, j, e) (flat index (i·Nb + j)·ne + e) couples row
+    ``element_dofs[i, e]`` with column ``element_dofs[j, e]``. The (i, e) local
+    rows are grouped by global row (an argsort of Nb·ne row numbers, not of the
+    Nb²·ne entries), then each row's columns are sorted in place by scipy and
+    duplicates merged: 4× faster than ``np.unique`` of all entry keys at P6.
+    """
+    nb, ne = element_dofs.shape
+    local_rows = element_dofs.ravel()  # local row p = i·ne + e
+    order = np.argsort(local_rows, kind="stable")
+    counts = np.bincount(local_rows, minlength=n) * nb
+    start = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(counts, out=start[1:])
+    i_of, e_of = np.divmod(order, ne)
+    cols = element_dofs[:, e_of].T.ravel()
+    # entry numbers travel with their columns through the sort (exact in float64)
+    entry = ((i_of[:, None] * nb + np.arange(nb)) * ne + e_of[:, None]).ravel()
+    S = sp.csr_matrix((entry.astype(np.float64), cols.astype(np.int32), start), shape=(n, n))
+    S.has_sorted_indices = False
+    S.sort_indices()
+    first = np.ones(len(S.indices), dtype=bool)
+    first[1:] = S.indices[1:] != S.indices[:-1]
+    first[start[:-1][counts > 0]] = True  # a row's first entry is new even if its column repeats
+    inverse = np.empty(len(first), dtype=np.int64)
+    inverse[S.data.astype(np.int64)] = np.cumsum(first) - 1
+    indptr = np.zeros(n + 1, dtype=np.int64)
+    if len(first):
+        indptr[1:][counts > 0] = np.add.reduceat(first, start[:-1][counts > 0], dtype=np.int64)
+    np.cumsum(indptr, out=indptr)
+    return indptr, S.indices[first], inverse
 
 
 def _local_matrices(basis):
@@ -163,21 +222,12 @@ def assemble_operators(mesh, degree: int) -> Operators:
     n = basis.N
     indptr, indices, inverse = _pattern(basis.element_dofs, n)
     # local[k, i, j, e] belongs to (row element_dofs[i, e], col element_dofs[j, e]):
-    # the same (i, j, e) order in which _pattern flattened its keys.
+    # the (i, j, e) order in which _pattern numbered the entries.
     local = _local_matrices(basis)
-    nnz = len(indices)
-
-    def csr(k):
-        data = np.bincount(inverse, weights=local[k].ravel(), minlength=nnz)
-        return sp.csr_matrix((data, indices, indptr), shape=(n, n))
-
-    Dxx, Dxy, Dyy, Ms = (csr(k) for k in range(4))
-    L = Dxx + Dyy
-    A = sp.block_diag([L, L], format="csr")
-    B = sp.bmat([[Dxx, Dxy], [Dxy.T, Dyy]], format="csr")
-    M = sp.block_diag([Ms, Ms], format="csr")
-    return Operators(basis, A, B, M, seconds=time.perf_counter() - t0,
-                     _pattern=(indptr, indices, inverse))
+    data = np.stack([np.bincount(inverse, weights=local[k].ravel(), minlength=len(indices))
+                     for k in range(4)])
+    return Operators(basis, indptr, indices, data, seconds=time.perf_counter() - t0,
+                     _inverse=inverse)
 
 
 def assemble_load(basis, body_force) -> np.ndarray:

@@ -52,7 +52,7 @@ class Factorization:
         return self._solve(np.asarray(b, dtype=float))
 
 
-def _pardiso(K, symmetric: bool):
+def _pardiso(K, symmetric: bool, upper: bool):
     import os
 
     import pypardiso
@@ -64,7 +64,7 @@ def _pardiso(K, symmetric: bool):
     # Each new PyPardisoSolver globs the whole environment for mkl_rt (~0.2 s
     # measured, more than a small solve): remember the library it found.
     os.environ.setdefault("PYPARDISO_MKL_RT", solver.libmkl._name)
-    A = sp.triu(K, format="csr") if symmetric else sp.csr_matrix(K)
+    A = K if upper else sp.triu(K, format="csr") if symmetric else sp.csr_matrix(K)
     A.sort_indices()
     if symmetric:
         for i, v in ((1, 1), (2, 2), (10, 8), (11, 0), (13, 0), (21, 1)):
@@ -82,7 +82,9 @@ def _pardiso(K, symmetric: bool):
     return solve, 1024 * int(kib), (solver.free_memory, True)
 
 
-def _superlu(K, symmetric: bool):
+def _superlu(K, symmetric: bool, upper: bool):
+    if upper:  # SuperLU wants the whole matrix
+        K = (K + sp.triu(K, k=1).T).tocsc()
     lu = spla.splu(sp.csc_matrix(K), permc_spec="COLAMD")
     nbytes = (lu.L.nnz + lu.U.nnz) * 12  # float64 value + int32 index per entry
     return lu.solve, nbytes, None
@@ -93,26 +95,25 @@ def _is_symmetric(K) -> bool:
     return D.nnz == 0 or float(abs(D).max()) <= 1e-14 * float(abs(K).max())
 
 
-def _superlu(K):
-    lu = spla.splu(sp.csc_matrix(K), permc_spec="COLAMD")
-    nbytes = (lu.L.nnz + lu.U.nnz) * 12  # float64 value + int32 index per entry
-    return lu.solve, nbytes
-
-
-def factorize(K, *, backend: str | None = None, symmetric: bool | None = None) -> Factorization:
+def factorize(K, *, backend: str | None = None, symmetric: bool | None = None,
+              upper: bool = False) -> Factorization:
     """Factorise ``K`` with the given backend (default: the fastest available).
 
     ``symmetric`` (default: tested) lets PARDISO use its symmetric indefinite
-    mode. The solver's memory is released when the factorisation is collected
+    mode. ``upper=True`` says that ``K`` is a symmetric matrix given by its upper
+    triangle (CSR, diagonal included), as PARDISO's symmetric mode stores it.
+    The solver's memory is released when the factorisation is collected
     (pypardiso itself never frees MKL's: ~1 GB per solve leaked at 3e5 DOFs).
     """
     name = backend or available_backends()[0]
     makers = {"pardiso": _pardiso, "superlu": _superlu}
     if name not in makers or name not in available_backends():
         raise ValueError(f"backend must be one of {available_backends()}, got {name!r}")
-    if symmetric is None:
+    if upper:
+        symmetric = True
+    elif symmetric is None:
         symmetric = _is_symmetric(K)
-    solve, nbytes, release = makers[name](K, bool(symmetric))
+    solve, nbytes, release = makers[name](K, bool(symmetric), upper)
     fac = Factorization(name, K.shape, solve, nbytes)
     if release is not None:
         weakref.finalize(fac, *release)

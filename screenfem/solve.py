@@ -25,6 +25,7 @@ from ._exceptions import NearResonanceWarning, ResonanceError, ToleranceError
 from ._validate import check_degree, check_finite
 from .analytic import RAISE_AMPLIFICATION
 from .forms import assemble_load, assemble_operators
+from ._reduced import reduce_dirichlet, symmetric_apply
 from .linsolve import factorize
 from .meshing import MeshSpec, mesh_geometry
 from .solution import Solution, richardson_estimate
@@ -60,6 +61,33 @@ def _operators(geometry, spec: MeshSpec, degree: int):
     return assemble_operators(mesh, degree)
 
 
+@functools.lru_cache(maxsize=4)
+def _reduced(geometry, spec: MeshSpec, degree: int):
+    ops = _operators(geometry, spec, degree)
+    fixed = np.concatenate([ops.basis.get_dofs(b).all() for b in ("inner", "outer")])
+    return reduce_dirichlet(ops, fixed)
+
+
+def _general_system(geometry, spec, degree, ops, lam, mu, mu_field, mu_odd, mixed, F):
+    """K, M and F on all DOFs for the odd (non-symmetric) and mixed forms."""
+    K = ops.stiffness(lam, 0.0 if mu_field is not None else mu)
+    if mu_field is not None:
+        K = (K - ops.weighted_mass(mu_field)).tocsr()
+    if mu_odd:
+        K = (K - mu_odd * ops.E).tocsr()
+    M = ops.M
+    if mixed:
+        if degree < 2:
+            raise ValueError(f"degree must be >= 2 for lam > {MIXED_LAMBDA:g} "
+                             f"(P1 locks; the mixed Taylor–Hood form needs P2/P1), got {degree}")
+        mops = _mixed_operators(geometry, spec, degree)
+        np_ = mops.C.shape[0]
+        K = sp.bmat([[K - lam * ops.B, mops.G.T], [mops.G, -mops.C / lam]], format="csr")
+        M = sp.block_diag([ops.M, sp.csr_matrix((np_, np_))], format="csr")
+        F = np.concatenate([F, np.zeros(np_)])
+    return K, M, F
+
+
 def geometry_order(degree: int) -> int:
     """Geometry order used with a Lagrange degree: quadratic for P1/P2, quartic for
     P3/P4, the degree itself for P5/P6 (an order below the degree caps the rate)."""
@@ -93,30 +121,39 @@ def _boundary_values(basis, name, g):
     return dofs, val
 
 
-def _nearest_eigenvalue(lu, Kii, Mii, mu, block=4, max_iters=8, rtol=1e-2, seed=0):
+def _nearest_eigenvalue(lu, m_apply, mu, size, block=4, max_iters=8, rtol=1e-2, seed=0):
     """Block inverse iteration + Rayleigh–Ritz: eigenvalue of (A+λB, M) nearest μ.
 
-    ``Kii`` is the shifted matrix K − μM that ``lu`` factorises. The block holds
-    two pairs: the non-radial eigenvalues are double, and with a block of two,
-    μ between two pairs gave a Ritz value mixing both (154.45 reported for
-    μ = 154.2, between 151.73 and 156.79: amplification 620 instead of 61).
-    Iterates until the nearest Ritz value changes by less than ``rtol`` × |μ − μ_n|.
+    ``lu`` factorises the shifted matrix K − μM, and ``m_apply`` multiplies
+    blocks of ``size`` rows by the mass matrix. The block holds two pairs: the
+    non-radial eigenvalues are double, and with a block of two, μ between two
+    pairs gave a Ritz value mixing both (154.45 reported for μ = 154.2, between
+    151.73 and 156.79: amplification 620 instead of 61). Iterates until the
+    nearest Ritz value changes by less than ``rtol`` × |μ − μ_n|.
+
+    Each step costs one block solve and one mass product: with Z = (K − μM)⁻¹MY
+    = QR, the projected shifted matrix is Qᵀ(K − μM)Q = QᵀMY R⁻¹, so K itself is
+    never applied.
     """
+    from scipy.linalg import solve_triangular
+
     rng = np.random.default_rng(seed)  # fixed seed: reproducible diagnostics
-    Y = rng.standard_normal((Kii.shape[0], block))
+    Y = rng.standard_normal((size, block))
+    MY = m_apply(Y)
     prev = math.nan
     for it in range(max_iters):
-        Y = lu.solve(Mii @ Y)
-        Y, _ = np.linalg.qr(Y)
-        if it == 0:
-            continue
-        Kr, Mr = Y.T @ (Kii @ Y), Y.T @ (Mii @ Y)
-        nu = np.linalg.eigvals(np.linalg.solve(Mr, Kr)).real
-        near = mu + nu[np.argmin(np.abs(nu))]
-        # 1 % of the distance |μ − μ_n|: the amplification to 1 %, cheap far away
-        if abs(near - prev) <= max(rtol * abs(near - mu), 1e-12 * abs(near)):
-            break
-        prev = near
+        Q, R = np.linalg.qr(lu.solve(MY))
+        MQ = m_apply(Q)
+        if it > 0:
+            Kr = solve_triangular(R, (Q.T @ MY).T, trans="T").T  # (QᵀMY) R⁻¹
+            Mr = Q.T @ MQ
+            nu = np.linalg.eigvals(np.linalg.solve(Mr, 0.5 * (Kr + Kr.T))).real
+            near = mu + nu[np.argmin(np.abs(nu))]
+            # 1 % of the distance |μ − μ_n|: the amplification to 1 %, cheap far away
+            if abs(near - prev) <= max(rtol * abs(near - mu), 1e-12 * abs(near)):
+                break
+            prev = near
+        MY = MQ
     return near
 
 
@@ -252,45 +289,51 @@ def _solve_fixed(geometry, spec, degree, *, lam, mu, mu_odd, d0, body_force, inn
     t0 = time.perf_counter()
     ops = _operators(geometry, spec, degree)
     basis, n = ops.basis, ops.n
-    if mu_field is None:
-        K = ops.stiffness(lam, mu)
-    else:
-        K = (ops.stiffness(lam, 0.0) - ops.weighted_mass(mu_field)).tocsr()
-    if mu_odd:
-        K = (K - mu_odd * ops.E).tocsr()
     F = np.zeros(2 * n) if body_force is None else assemble_load(basis, body_force)
-    M = ops.M
     mixed = lam > MIXED_LAMBDA
-    if mixed:
-        if degree < 2:
-            raise ValueError(f"degree must be >= 2 for lam > {MIXED_LAMBDA:g} "
-                             f"(P1 locks; the mixed Taylor–Hood form needs P2/P1), got {degree}")
-        mops = _mixed_operators(geometry, spec, degree)
-        np_ = mops.C.shape[0]
-        K = sp.bmat([[K - lam * ops.B, mops.G.T], [mops.G, -mops.C / lam]], format="csr")
-        M = sp.block_diag([ops.M, sp.csr_matrix((np_, np_))], format="csr")
-        F = np.concatenate([F, np.zeros(np_)])
+    # The symmetric displacement-only system is gathered straight from the scalar
+    # operators (screenfem._reduced); the odd and mixed forms go through scipy.
+    direct = not mixed and mu_odd == 0.0
+    if direct:
+        red = _reduced(geometry, spec, degree)
+        free = red.vector_free
+        mass = mu * ops.data[3] if mu_field is None else ops.weighted_mass_values(mu_field)
+        Kii = red.matrix(lam, mass)
+        nnz = 2 * Kii.nnz - Kii.shape[0]
+
+        diagonal = Kii.diagonal()
+
+        def k_apply(Y):
+            return symmetric_apply(Kii, Y, diagonal)
+
+        m_apply = red.mass_apply
+
+        def lift(u):
+            return red.apply_full(lam, mass, u)[free]
+    else:
+        K, M, F = _general_system(geometry, spec, degree, ops, lam, mu, mu_field, mu_odd, mixed, F)
     t_asm = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    u = np.zeros(K.shape[0])
-    fixed = []
+    u = np.zeros(len(F))
     for name, g in (("inner", inner or _default_inner(geometry, d0)), ("outer", outer or _zero)):
         dofs, val = _boundary_values(basis, name, g)
         u[dofs], u[dofs + n] = val[0], val[1]
-        fixed += [dofs, dofs + n]
-    fixed = np.unique(np.concatenate(fixed))
-    free = np.setdiff1d(np.arange(K.shape[0]), fixed)
-    Kf = K[free]  # row slice once: it is ~15 % of a P6 solve
-    Kii = Kf[:, free]
-    rhs = F[free] - Kf[:, fixed] @ u[fixed]
-    lu = factorize(Kii, backend=backend, symmetric=(mu_odd == 0.0))
+    if not direct:
+        fixed = np.concatenate([basis.get_dofs(b).all() for b in ("inner", "outer")])
+        free = np.setdiff1d(np.arange(len(F)), np.concatenate([fixed, fixed + n]))
+        Kf = K[free]  # row slice once: it is ~15 % of a P6 solve
+        Kii = Kf[:, free]
+        nnz = Kii.nnz
+        k_apply, lift, m_apply = Kii.__matmul__, Kf.__matmul__, M[free][:, free].__matmul__
+    rhs = F[free] - lift(u)  # u is still zero on the free DOFs
+    lu = factorize(Kii, backend=backend, symmetric=(mu_odd == 0.0), upper=direct)
     ui = lu.solve(rhs)
-    res = np.linalg.norm(Kii @ ui - rhs)
+    res = np.linalg.norm(k_apply(ui) - rhs)
     scale = max(np.linalg.norm(rhs), np.finfo(float).tiny)
     if res > _RESIDUAL_TOL * scale:  # one step of iterative refinement
-        ui = ui + lu.solve(rhs - Kii @ ui)
-        res = np.linalg.norm(Kii @ ui - rhs)
+        ui = ui + lu.solve(rhs - k_apply(ui))
+        res = np.linalg.norm(k_apply(ui) - rhs)
     if not np.all(np.isfinite(ui)) or res > 1e-6 * scale:
         raise ResonanceError(
             f"the linear system is numerically singular: relative residual {res / scale:.2e} "
@@ -303,10 +346,8 @@ def _solve_fixed(geometry, spec, degree, *, lam, mu, mu_odd, d0, body_force, inn
     mu_n, amp = math.nan, 1.0
     # The eigenvalue estimate needs the symmetric pencil (A + λB, M): constant μ, no odd part.
     if check_resonance and mu > 0 and mu_odd == 0.0:
-        Mii = M[free][:, free]
-        mu_n = float(_nearest_eigenvalue(lu, Kii, Mii, mu))
-        area = float(ops.M[:n, :n].sum())  # ∫ 1 dx
-        amp = _check_amplification(mu, mu_n, _weyl_spacing(area, lam))
+        mu_n = float(_nearest_eigenvalue(lu, m_apply, mu, len(free)))
+        amp = _check_amplification(mu, mu_n, _weyl_spacing(ops.area, lam))
     t_diag = time.perf_counter() - t0
 
     timings = {
@@ -320,7 +361,7 @@ def _solve_fixed(geometry, spec, degree, *, lam, mu, mu_odd, d0, body_force, inn
         geometry=geometry, mesh=mesh, basis=basis, dofs=u[:2 * n], degree=degree, lam=lam, mu=mu,
         mu_odd=mu_odd, mu_field=mu_field, d0=d0, h=spec.h, timings=timings,
         nearest_eigenvalue=mu_n, amplification=amp,
-        backend=lu.backend, nnz=int(Kii.nnz), factor_bytes=lu.memory_bytes, mixed=mixed,
+        backend=lu.backend, nnz=int(nnz), factor_bytes=lu.memory_bytes, mixed=mixed,
     )
     if estimate_error:
         coarse = _solve_fixed(

@@ -1,0 +1,42 @@
+"""Direct solvers: every backend solves, the upper-triangle input equals the full one."""
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from screenfem.linsolve import available_backends, factorize
+
+
+def _indefinite(n=200, seed=1):
+    """A sparse symmetric indefinite matrix: 1D Laplacian minus a shift between eigenvalues."""
+    rng = np.random.default_rng(seed)
+    L = sp.diags([-np.ones(n - 1), 2 * np.ones(n), -np.ones(n - 1)], [-1, 0, 1])
+    R = sp.random(n, n, density=0.02, random_state=seed)
+    return (L + 0.01 * (R + R.T) - 0.5 * sp.eye(n)).tocsr(), rng.standard_normal(n)
+
+
+@pytest.mark.parametrize("backend", available_backends())
+@pytest.mark.parametrize("upper", [False, True])
+def test_backends_solve_symmetric_indefinite_systems(backend, upper):
+    K, b = _indefinite()
+    A = sp.triu(K, format="csr") if upper else K
+    fac = factorize(A, backend=backend, upper=upper)
+    x = fac.solve(b)
+    assert fac.backend == backend
+    assert np.linalg.norm(K @ x - b) <= 1e-12 * np.linalg.norm(b) * np.linalg.norm(x) * 10
+    X = fac.solve(np.column_stack([b, 2 * b]))
+    np.testing.assert_allclose(X[:, 1], 2 * x, rtol=1e-12, atol=1e-14)
+
+
+@pytest.mark.parametrize("backend", available_backends())
+def test_backends_solve_nonsymmetric_systems(backend):
+    K, b = _indefinite()
+    K = (K + sp.diags(np.linspace(0, 0.3, K.shape[0] - 1), 1)).tocsr()
+    x = factorize(K, backend=backend).solve(b)
+    assert np.linalg.norm(K @ x - b) <= 1e-10 * np.linalg.norm(b)
+
+
+def test_unknown_backend_names_the_valid_ones():
+    K, _ = _indefinite(10)
+    with pytest.raises(ValueError, match="backend must be one of"):
+        factorize(K, backend="mumps")
