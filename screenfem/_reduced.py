@@ -35,8 +35,10 @@ class ReducedSystem:
     Attributes
     ----------
     ops : Operators
+    n : int
+        Scalar DOFs per component of the pattern (N, unless built on another pattern).
     free : numpy.ndarray of int, shape (m,)
-        Free scalar DOFs (sorted); the free vector DOFs are ``free`` and ``free + N``.
+        Free scalar DOFs (sorted); the free vector DOFs are ``free`` and ``free + n``.
     indptr, indices : numpy.ndarray
         CSR pattern of the upper triangle of K_ff (2m × 2m).
     source : numpy.ndarray of int
@@ -46,6 +48,7 @@ class ReducedSystem:
     """
 
     ops: object
+    n: int
     free: np.ndarray
     indptr: np.ndarray
     indices: np.ndarray
@@ -62,7 +65,7 @@ class ReducedSystem:
     @property
     def vector_free(self) -> np.ndarray:
         """Free DOFs of the component-major vector field, shape (2m,)."""
-        return np.concatenate([self.free, self.free + self.ops.n])
+        return np.concatenate([self.free, self.free + self.n])
 
     def scalar_values(self, lam: float, mass) -> tuple:
         """Scalar values of C_xx, C_xy, C_yy on the full pattern; ``mass`` is W's values."""
@@ -71,7 +74,12 @@ class ReducedSystem:
 
     def matrix(self, lam: float, mass) -> sp.csr_matrix:
         """Upper triangle of K_ff as CSR (sorted indices, as PARDISO wants it)."""
-        data = np.concatenate(self.scalar_values(lam, mass))[self.source]
+        return self.matrix_from(*self.scalar_values(lam, mass))
+
+    def matrix_from(self, cxx, cxy, cyy) -> sp.csr_matrix:
+        """Upper triangle of the free block of [[C_xx, C_xy], [C_xyᵀ, C_yy]] for values
+        ``cxx``, ``cxy``, ``cyy`` (each (nnz,)) on the scalar pattern, as CSR."""
+        data = np.concatenate([cxx, cxy, cyy])[self.source]
         m2 = 2 * self.m
         K = sp.csr_matrix((data, self.indices, self.indptr), shape=(m2, m2))
         K.has_sorted_indices = True
@@ -102,9 +110,14 @@ def symmetric_apply(U: sp.csr_matrix, Y: np.ndarray, diagonal=None) -> np.ndarra
     return U @ Y + U.T @ Y - d.reshape((-1,) + (1,) * (Y.ndim - 1)) * Y
 
 
-def reduce_dirichlet(ops, fixed: np.ndarray) -> ReducedSystem:
-    """Index maps for K_ff with both components fixed on the scalar DOFs ``fixed``."""
-    n = ops.n
+def reduce_dirichlet(ops, fixed: np.ndarray, pattern=None) -> ReducedSystem:
+    """Index maps for K_ff with both components fixed on the scalar DOFs ``fixed``.
+
+    ``pattern`` = (n, indptr, indices) is the scalar CSR pattern the values live
+    on (default the operators'; a condensation passes its skeleton pattern and
+    uses :meth:`ReducedSystem.matrix_from` only).
+    """
+    n, indptr_s, indices_s = (ops.n, ops.indptr, ops.indices) if pattern is None else pattern
     is_free = np.ones(n, dtype=bool)
     is_free[np.asarray(fixed, dtype=np.int64)] = False
     free = np.flatnonzero(is_free)
@@ -112,9 +125,9 @@ def reduce_dirichlet(ops, fixed: np.ndarray) -> ReducedSystem:
     renumber = np.full(n, -1, dtype=np.int64)
     renumber[free] = np.arange(m)
 
-    rows = np.repeat(np.arange(n), np.diff(ops.indptr))
-    keep = np.flatnonzero(is_free[rows] & is_free[ops.indices])  # places in the scalar values
-    r, c = renumber[rows[keep]], renumber[ops.indices[keep]]
+    rows = np.repeat(np.arange(n), np.diff(indptr_s))
+    keep = np.flatnonzero(is_free[rows] & is_free[indices_s])  # places in the scalar values
+    r, c = renumber[rows[keep]], renumber[indices_s[keep]]
     n_all = np.bincount(r, minlength=m)
     upper = c >= r
     n_up = np.bincount(r[upper], minlength=m)
@@ -125,7 +138,7 @@ def reduce_dirichlet(ops, fixed: np.ndarray) -> ReducedSystem:
 
     indptr = np.zeros(2 * m + 1, dtype=np.int64)
     np.cumsum(np.concatenate([n_up + n_all, n_up]), out=indptr[1:])
-    s = len(ops.indices)
+    s = len(indices_s)
     index_type = np.int32 if 3 * s < 2**31 else np.int64
     source = np.empty(indptr[-1], dtype=index_type)
     indices = np.empty(indptr[-1], dtype=np.int32)
@@ -137,5 +150,5 @@ def reduce_dirichlet(ops, fixed: np.ndarray) -> ReducedSystem:
     ):
         indices[dest] = cols
         source[dest] = src
-    return ReducedSystem(ops, free, indptr, indices, source, ff_indptr,
+    return ReducedSystem(ops, n, free, indptr, indices, source, ff_indptr,
                          c.astype(np.int32), keep.astype(index_type))

@@ -48,6 +48,7 @@ def _clear_caches():
     meshing._mesh_order.cache_clear()
     solve_mod._operators.cache_clear()
     solve_mod._reduced.cache_clear()
+    solve_mod._condensation.cache_clear()
 
 
 def work_precision(scene: ConvergenceScene, degrees=(1, 2, 3, 4), hs=(0.2, 0.1, 0.05),

@@ -24,7 +24,7 @@ and a factorisation, never an assembly.
 """
 
 import functools
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
@@ -74,28 +74,48 @@ def scalar_basis(mesh, degree: int, intorder: int | None = None):
 class Operators:
     """A, B, M of the module docstring for one mesh and degree.
 
-    Stored as the four scalar matrices' values on their shared CSR pattern;
-    the 2N × 2N CSR forms are built on first use only (the solver's reduced
-    system gathers from the scalar values directly, :mod:`screenfem._reduced`).
+    Stored as the element matrices of the four scalar forms; their assembled
+    values on the shared CSR pattern and the 2N × 2N CSR forms are built on
+    first use (the solver gathers its reduced system from the scalar values,
+    :mod:`screenfem._reduced`, or condenses the element matrices,
+    :mod:`screenfem._condense`).
 
     Attributes
     ----------
     basis : skfem.CellBasis
         The scalar basis; ``basis.N`` scalar DOFs per component.
-    indptr, indices : numpy.ndarray
-        CSR pattern of the scalar N × N matrices (sorted column indices).
-    data : numpy.ndarray, shape (4, nnz)
-        Values of D_xx, D_xy, D_yy and M_s on that pattern.
+    local : numpy.ndarray, shape (4, nelems, Nb, Nb)
+        Element matrices of D_xx, D_xy, D_yy and M_s: ``local[k, e, i, j]``
+        couples row ``element_dofs[i, e]`` with column ``element_dofs[j, e]``.
     seconds : float
-        Wall time of the assembly.
+        Wall time of the element integrals.
     """
 
     basis: object
-    indptr: np.ndarray
-    indices: np.ndarray
-    data: np.ndarray
+    local: np.ndarray
     seconds: float = 0.0
-    _inverse: np.ndarray = field(default=None, repr=False)
+
+    @functools.cached_property
+    def _assembly(self) -> tuple:
+        indptr, indices, inverse = _pattern(self.basis.element_dofs, self.n)
+        data = np.stack([np.bincount(inverse, weights=self.local[k].ravel(), minlength=len(indices))
+                         for k in range(4)])
+        return indptr, indices, inverse, data
+
+    @property
+    def indptr(self) -> np.ndarray:
+        """CSR row pointers of the scalar N × N pattern."""
+        return self._assembly[0]
+
+    @property
+    def indices(self) -> np.ndarray:
+        """CSR column indices of the scalar pattern (sorted within rows)."""
+        return self._assembly[1]
+
+    @property
+    def data(self) -> np.ndarray:
+        """Assembled values of D_xx, D_xy, D_yy and M_s on the pattern, shape (4, nnz)."""
+        return self._assembly[3]
 
     @property
     def n(self) -> int:
@@ -127,7 +147,19 @@ class Operators:
     @property
     def area(self) -> float:
         """∫ 1 dx over the mesh (the sum of all scalar mass entries)."""
-        return float(self.data[3].sum())
+        return float(self.local[3].sum())
+
+    def mass_apply(self, Y: np.ndarray) -> np.ndarray:
+        """M Y on all 2N DOFs element by element (nothing assembled); Y of shape (2N, k)."""
+        dofs = self.basis.element_dofs.T  # (nelems, Nb)
+        n = self.n
+        out = np.empty_like(Y)
+        for c in range(2):
+            local = self.local[3] @ Y[dofs + c * n]  # (nelems, Nb, k)
+            for k in range(Y.shape[1]):
+                out[c * n:(c + 1) * n, k] = np.bincount(dofs.ravel(), weights=local[:, :, k].ravel(),
+                                                        minlength=n)
+        return out
 
     def stiffness(self, lam: float, mu: float) -> sp.csr_matrix:
         """K = A + λB − μM."""
@@ -139,9 +171,9 @@ class Operators:
         Ms = self.scalar(self.data[3])
         return sp.bmat([[None, -Ms], [Ms, None]], format="csr")
 
-    def weighted_mass_values(self, weight) -> np.ndarray:
-        """Values of the scalar ∫ w(x) φ_j φ_i on the pattern for a callable w:
-        points (2, ...) → values (...) (e.g. μ(x)); shape (nnz,)."""
+    def weighted_mass_local(self, weight) -> np.ndarray:
+        """Element matrices of ∫ w(x) φ_j φ_i for a callable w: points (2, ...) →
+        values (...) (e.g. μ(x)); shape (nelems, Nb, Nb)."""
         basis = self.basis
         x = np.asarray(basis.global_coordinates())
         w = np.asarray(weight(x), dtype=float)
@@ -151,8 +183,12 @@ class Operators:
             raise ValueError("mu(x) returned non-finite values")
         nb = basis.Nbfun
         phi = np.stack([np.asarray(basis.basis[i][0]) for i in range(nb)])
-        local = np.einsum("ieq,jeq,eq->ije", phi, phi, w * basis.dx, optimize=True)
-        return np.bincount(self._inverse, weights=local.ravel(), minlength=len(self.indices))
+        return np.einsum("ieq,jeq,eq->eij", phi, phi, w * basis.dx, optimize=True)
+
+    def weighted_mass_values(self, weight) -> np.ndarray:
+        """Assembled values of :meth:`weighted_mass_local` on the scalar pattern, shape (nnz,)."""
+        return np.bincount(self._assembly[2], weights=self.weighted_mass_local(weight).ravel(),
+                           minlength=len(self.indices))
 
     def weighted_mass(self, weight) -> sp.csr_matrix:
         """∫ w(x) d·v for a callable w: points (2, ...) → values (...) (e.g. μ(x))."""
@@ -163,7 +199,7 @@ class Operators:
 def _pattern(element_dofs: np.ndarray, n: int):
     """CSR pattern of the scalar matrices and the map from local entries into it.
 
-    Local entry (i, j, e) (flat index (i·Nb + j)·ne + e) couples row
+    Local entry (e, i, j) (flat index (e·Nb + i)·Nb + j) couples row
     ``element_dofs[i, e]`` with column ``element_dofs[j, e]``. The (i, e) local
     rows are grouped by global row (an argsort of Nb·ne row numbers, not of the
     Nb²·ne entries), then each row's columns are sorted in place by scipy and
@@ -178,7 +214,7 @@ def _pattern(element_dofs: np.ndarray, n: int):
     i_of, e_of = np.divmod(order, ne)
     cols = element_dofs[:, e_of].T.ravel()
     # entry numbers travel with their columns through the sort (exact in float64)
-    entry = ((i_of[:, None] * nb + np.arange(nb)) * ne + e_of[:, None]).ravel()
+    entry = ((e_of[:, None] * nb + i_of[:, None]) * nb + np.arange(nb)).ravel()
     S = sp.csr_matrix((entry.astype(np.float64), cols.astype(np.int32), start), shape=(n, n))
     S.has_sorted_indices = False
     S.sort_indices()
@@ -195,39 +231,32 @@ def _pattern(element_dofs: np.ndarray, n: int):
 
 
 def _local_matrices(basis):
-    """Local ∂_a φ_i ∂_b φ_j and φ_i φ_j integrals, shape (4, Nb, Nb, nelems)."""
+    """Element ∂_a φ_i ∂_b φ_j and φ_i φ_j integrals, shape (4, nelems, Nb, Nb)."""
     nb = basis.Nbfun
     dx = basis.dx
     ne = dx.shape[0]
-    out = np.empty((4, nb, nb, ne))
+    out = np.empty((4, ne, nb, nb))
     phi = np.stack([np.asarray(basis.basis[i][0]) for i in range(nb)])  # (Nb, ne, nq)
     grad = np.stack([basis.basis[i][0].grad for i in range(nb)])  # (Nb, 2, ne, nq)
     for s in range(0, ne, _CHUNK):
         e = slice(s, min(s + _CHUNK, ne))
         w = dx[e]
         gx, gy = grad[:, 0, e], grad[:, 1, e]
-        out[0, :, :, e] = np.einsum("ieq,jeq,eq->ije", gx, gx, w, optimize=True)
-        out[1, :, :, e] = np.einsum("ieq,jeq,eq->ije", gx, gy, w, optimize=True)
-        out[2, :, :, e] = np.einsum("ieq,jeq,eq->ije", gy, gy, w, optimize=True)
-        out[3, :, :, e] = np.einsum("ieq,jeq,eq->ije", phi[:, e], phi[:, e], w, optimize=True)
+        out[0, e] = np.einsum("ieq,jeq,eq->eij", gx, gx, w, optimize=True)
+        out[1, e] = np.einsum("ieq,jeq,eq->eij", gx, gy, w, optimize=True)
+        out[2, e] = np.einsum("ieq,jeq,eq->eij", gy, gy, w, optimize=True)
+        out[3, e] = np.einsum("ieq,jeq,eq->eij", phi[:, e], phi[:, e], w, optimize=True)
     return out
 
 
 def assemble_operators(mesh, degree: int) -> Operators:
-    """Assemble A, B and M (see module docstring) for ``mesh`` and ``degree``."""
+    """Element matrices of A, B and M (see module docstring) for ``mesh`` and ``degree``."""
     import time
 
     t0 = time.perf_counter()
     basis = scalar_basis(mesh, degree)
-    n = basis.N
-    indptr, indices, inverse = _pattern(basis.element_dofs, n)
-    # local[k, i, j, e] belongs to (row element_dofs[i, e], col element_dofs[j, e]):
-    # the (i, j, e) order in which _pattern numbered the entries.
     local = _local_matrices(basis)
-    data = np.stack([np.bincount(inverse, weights=local[k].ravel(), minlength=len(indices))
-                     for k in range(4)])
-    return Operators(basis, indptr, indices, data, seconds=time.perf_counter() - t0,
-                     _inverse=inverse)
+    return Operators(basis, local, seconds=time.perf_counter() - t0)
 
 
 def assemble_load(basis, body_force) -> np.ndarray:

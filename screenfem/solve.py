@@ -25,6 +25,8 @@ from ._exceptions import NearResonanceWarning, ResonanceError, ToleranceError
 from ._validate import check_degree, check_finite
 from .analytic import RAISE_AMPLIFICATION
 from .forms import assemble_load, assemble_operators
+from ._condense import MIN_DEGREE as MIN_CONDENSE_DEGREE
+from ._condense import CondensedSolver, condense
 from ._reduced import reduce_dirichlet, symmetric_apply
 from .linsolve import factorize
 from .meshing import MeshSpec, mesh_geometry
@@ -68,14 +70,88 @@ def _reduced(geometry, spec: MeshSpec, degree: int):
     return reduce_dirichlet(ops, fixed)
 
 
-def _general_system(geometry, spec, degree, ops, lam, mu, mu_field, mu_odd, mixed, F):
-    """K, M and F on all DOFs for the odd (non-symmetric) and mixed forms."""
+@functools.lru_cache(maxsize=4)
+def _condensation(geometry, spec: MeshSpec, degree: int):
+    ops = _operators(geometry, spec, degree)
+    fixed = np.concatenate([ops.basis.get_dofs(b).all() for b in ("inner", "outer")])
+    return condense(ops, fixed)
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class _System:
+    """The linear system one solve factorises, and the maps to and from the whole field.
+
+    ``matrix`` (its upper triangle if ``upper``) acts on the unknowns; ``rhs(u)``
+    is the right-hand side for the load and the Dirichlet values in ``u`` (size
+    ``size``, zero on the free DOFs); ``apply`` multiplies unknowns by the matrix;
+    ``expand(x, u)`` is the whole field. For the resonance estimate,
+    ``shift_invert(lu)`` has ``solve`` = (K − μM)⁻¹ on vectors of ``eigen_size``
+    rows and ``mass_apply`` multiplies them by M.
+    """
+
+    matrix: object
+    upper: bool
+    nnz: int
+    size: int
+    rhs: object
+    apply: object
+    expand: object
+    shift_invert: object
+    mass_apply: object
+    eigen_size: int
+
+
+def _fill(free, x, u):
+    """A copy of the field ``u`` with ``x`` on the DOFs ``free``."""
+    u = u.copy()
+    u[free] = x
+    return u
+
+
+def _gathered_system(red, lam, mass, F) -> _System:
+    free = red.vector_free
+    U = red.matrix(lam, mass)
+    diagonal = U.diagonal()
+    return _System(
+        U, True, 2 * U.nnz - U.shape[0], len(F),
+        rhs=lambda u: F[free] - red.apply_full(lam, mass, u)[free],  # u is zero on the free DOFs
+        apply=lambda x: symmetric_apply(U, x, diagonal), expand=functools.partial(_fill, free),
+        shift_invert=lambda lu: lu, mass_apply=red.mass_apply, eigen_size=len(free))
+
+
+def _condensed_system(condensation, lam, mass_local, F):
+    csys = condensation.system(lam, mass_local)
+    if csys is None:
+        return None
+    U = csys.U
+    diagonal = U.diagonal()
+    ops = condensation.ops
+    fixed = np.ones(len(F), dtype=bool)
+    fixed[condensation.vector_free] = False
+    fixed[condensation.interior_dofs.ravel()] = False
+
+    def mass_apply(Y):
+        Y = np.where(fixed[:, None], 0.0, Y)
+        return np.where(fixed[:, None], 0.0, ops.mass_apply(Y))
+
+    return _System(
+        U, True, 2 * U.nnz - U.shape[0], len(F),
+        rhs=lambda u: csys.rhs(F[:, None], u[:, None])[:, 0],
+        apply=lambda x: symmetric_apply(U, x, diagonal),
+        expand=lambda x, u: csys.expand(x[:, None], F[:, None], u[:, None])[:, 0],
+        shift_invert=lambda lu: CondensedSolver(csys, lu, fixed), mass_apply=mass_apply,
+        eigen_size=len(F))
+
+
+def _general_system(geometry, spec, degree, ops, lam, mu, mu_field, mu_odd, mixed, F) -> _System:
+    """The odd (non-symmetric) and mixed forms, through scipy's sparse algebra."""
     K = ops.stiffness(lam, 0.0 if mu_field is not None else mu)
     if mu_field is not None:
         K = (K - ops.weighted_mass(mu_field)).tocsr()
     if mu_odd:
         K = (K - mu_odd * ops.E).tocsr()
     M = ops.M
+    n = ops.n
     if mixed:
         if degree < 2:
             raise ValueError(f"degree must be >= 2 for lam > {MIXED_LAMBDA:g} "
@@ -85,7 +161,15 @@ def _general_system(geometry, spec, degree, ops, lam, mu, mu_field, mu_odd, mixe
         K = sp.bmat([[K - lam * ops.B, mops.G.T], [mops.G, -mops.C / lam]], format="csr")
         M = sp.block_diag([ops.M, sp.csr_matrix((np_, np_))], format="csr")
         F = np.concatenate([F, np.zeros(np_)])
-    return K, M, F
+    fixed = np.concatenate([ops.basis.get_dofs(b).all() for b in ("inner", "outer")])
+    free = np.setdiff1d(np.arange(len(F)), np.concatenate([fixed, fixed + n]))
+    Kf = K[free]  # row slice once: it is ~15 % of a P6 solve
+    Kii = Kf[:, free]
+    Mii = M[free][:, free]
+    return _System(
+        Kii, False, Kii.nnz, len(F), rhs=lambda u: F[free] - Kf @ u, apply=Kii.__matmul__,
+        expand=functools.partial(_fill, free), shift_invert=lambda lu: lu, mass_apply=Mii.__matmul__,
+        eigen_size=len(free))
 
 
 def geometry_order(degree: int) -> int:
@@ -291,62 +375,48 @@ def _solve_fixed(geometry, spec, degree, *, lam, mu, mu_odd, d0, body_force, inn
     basis, n = ops.basis, ops.n
     F = np.zeros(2 * n) if body_force is None else assemble_load(basis, body_force)
     mixed = lam > MIXED_LAMBDA
-    # The symmetric displacement-only system is gathered straight from the scalar
-    # operators (screenfem._reduced); the odd and mixed forms go through scipy.
-    direct = not mixed and mu_odd == 0.0
-    if direct:
-        red = _reduced(geometry, spec, degree)
-        free = red.vector_free
-        mass = mu * ops.data[3] if mu_field is None else ops.weighted_mass_values(mu_field)
-        Kii = red.matrix(lam, mass)
-        nnz = 2 * Kii.nnz - Kii.shape[0]
-
-        diagonal = Kii.diagonal()
-
-        def k_apply(Y):
-            return symmetric_apply(Kii, Y, diagonal)
-
-        m_apply = red.mass_apply
-
-        def lift(u):
-            return red.apply_full(lam, mass, u)[free]
+    system = None
+    if not mixed and mu_odd == 0.0:
+        # symmetric displacement-only form: interiors condensed from P4 on, else the
+        # reduced system gathered straight from the scalar operators
+        if degree >= MIN_CONDENSE_DEGREE:
+            local = mu * ops.local[3] if mu_field is None else ops.weighted_mass_local(mu_field)
+            system = _condensed_system(_condensation(geometry, spec, degree), lam, local, F)
+        if system is None:
+            mass = mu * ops.data[3] if mu_field is None else ops.weighted_mass_values(mu_field)
+            system = _gathered_system(_reduced(geometry, spec, degree), lam, mass, F)
     else:
-        K, M, F = _general_system(geometry, spec, degree, ops, lam, mu, mu_field, mu_odd, mixed, F)
+        system = _general_system(geometry, spec, degree, ops, lam, mu, mu_field, mu_odd, mixed, F)
     t_asm = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    u = np.zeros(len(F))
+    u = np.zeros(system.size)
     for name, g in (("inner", inner or _default_inner(geometry, d0)), ("outer", outer or _zero)):
         dofs, val = _boundary_values(basis, name, g)
         u[dofs], u[dofs + n] = val[0], val[1]
-    if not direct:
-        fixed = np.concatenate([basis.get_dofs(b).all() for b in ("inner", "outer")])
-        free = np.setdiff1d(np.arange(len(F)), np.concatenate([fixed, fixed + n]))
-        Kf = K[free]  # row slice once: it is ~15 % of a P6 solve
-        Kii = Kf[:, free]
-        nnz = Kii.nnz
-        k_apply, lift, m_apply = Kii.__matmul__, Kf.__matmul__, M[free][:, free].__matmul__
-    rhs = F[free] - lift(u)  # u is still zero on the free DOFs
-    lu = factorize(Kii, backend=backend, symmetric=(mu_odd == 0.0), upper=direct)
+    K = system.matrix
+    rhs = system.rhs(u)
+    lu = factorize(K, backend=backend, symmetric=(mu_odd == 0.0), upper=system.upper)
     ui = lu.solve(rhs)
-    res = np.linalg.norm(k_apply(ui) - rhs)
+    res = np.linalg.norm(system.apply(ui) - rhs)
     scale = max(np.linalg.norm(rhs), np.finfo(float).tiny)
     if res > _RESIDUAL_TOL * scale:  # one step of iterative refinement
-        ui = ui + lu.solve(rhs - k_apply(ui))
-        res = np.linalg.norm(k_apply(ui) - rhs)
+        ui = ui + lu.solve(rhs - system.apply(ui))
+        res = np.linalg.norm(system.apply(ui) - rhs)
     if not np.all(np.isfinite(ui)) or res > 1e-6 * scale:
         raise ResonanceError(
             f"the linear system is numerically singular: relative residual {res / scale:.2e} "
             f"after refinement (lam = {lam!r}, mu = {mu!r})"
         )
-    u[free] = ui
+    u = system.expand(ui, u)
     t_solve = time.perf_counter() - t0
 
     t0 = time.perf_counter()
     mu_n, amp = math.nan, 1.0
     # The eigenvalue estimate needs the symmetric pencil (A + λB, M): constant μ, no odd part.
     if check_resonance and mu > 0 and mu_odd == 0.0:
-        mu_n = float(_nearest_eigenvalue(lu, m_apply, mu, len(free)))
+        mu_n = float(_nearest_eigenvalue(system.shift_invert(lu), system.mass_apply, mu,
+                                         system.eigen_size))
         amp = _check_amplification(mu, mu_n, _weyl_spacing(ops.area, lam))
     t_diag = time.perf_counter() - t0
 
@@ -361,7 +431,7 @@ def _solve_fixed(geometry, spec, degree, *, lam, mu, mu_odd, d0, body_force, inn
         geometry=geometry, mesh=mesh, basis=basis, dofs=u[:2 * n], degree=degree, lam=lam, mu=mu,
         mu_odd=mu_odd, mu_field=mu_field, d0=d0, h=spec.h, timings=timings,
         nearest_eigenvalue=mu_n, amplification=amp,
-        backend=lu.backend, nnz=int(nnz), factor_bytes=lu.memory_bytes, mixed=mixed,
+        backend=lu.backend, nnz=int(system.nnz), factor_bytes=lu.memory_bytes, mixed=mixed,
     )
     if estimate_error:
         coarse = _solve_fixed(

@@ -11,10 +11,11 @@ from screenfem.meshing import mesh_geometry
 
 
 def _pattern_by_unique(element_dofs, n):
-    """Reference: np.unique over all (row, column) keys."""
-    nb = element_dofs.shape[0]
-    rows = np.broadcast_to(element_dofs[:, None, :], (nb, nb, element_dofs.shape[1])).ravel()
-    cols = np.broadcast_to(element_dofs[None, :, :], (nb, nb, element_dofs.shape[1])).ravel()
+    """Reference: np.unique over all (row, column) keys, entries in (e, i, j) order."""
+    ed = element_dofs.T
+    shape = ed.shape + ed.shape[1:]
+    rows = np.broadcast_to(ed[:, :, None], shape).ravel()
+    cols = np.broadcast_to(ed[:, None, :], shape).ravel()
     uniq, inverse = np.unique(rows.astype(np.int64) * n + cols, return_inverse=True)
     return np.searchsorted(uniq // n, np.arange(n + 1)), uniq % n, inverse
 

@@ -1,0 +1,207 @@
+r"""Static condensation of the element-interior DOFs (degree ≥ 4).
+
+A Lagrange triangle of degree p has (p − 1)(p − 2)/2 interior nodes per
+component, which couple only within their element. They are eliminated
+element by element before the global factorisation,
+
+.. math::
+    S_e = K_{ss} - K_{si}K_{ii}^{-1}K_{is},\qquad
+    \mathbf u_i = K_{ii}^{-1}\mathbf f_i - K_{ii}^{-1}K_{is}\mathbf u_s,
+
+(s: the element's vertex and edge DOFs, the *skeleton*; i: its interior
+DOFs), so that only the skeleton system is factorised. scikit-fem (and
+:mod:`screenfem._lagrange`) number the skeleton DOFs first: the mesh's
+skeleton is the scalar DOFs 0 … n_s − 1, and each element's interior DOFs are
+its own. Measured here at P6, 1.9e5 DOFs (10 of the 28 scalar DOFs per
+element interior): PARDISO's analysis 0.80 → 0.30 s, factorisation 0.51 →
+0.41 s, a 4-column solve 0.09 → 0.05 s, factor memory 467 → 233 MB, against
+~0.2 s for the condensation itself.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+from ._reduced import ReducedSystem, reduce_dirichlet
+
+__all__ = ["Condensation", "CondensedSolver", "CondensedSystem", "condense"]
+
+#: Lowest degree that is condensed: P3 has one interior node of ten, too few to pay.
+MIN_DEGREE = 4
+#: An interior block with a larger ∞-norm condition number is not eliminated
+#: (μ near an eigenvalue of one element's interior Dirichlet problem).
+MAX_INTERIOR_CONDITION = 1e10
+
+
+@dataclass(frozen=True, eq=False)
+class Condensation:
+    """Index maps of the condensation for one mesh and degree (any λ, μ).
+
+    Attributes
+    ----------
+    ops : Operators
+    ns : int
+        Skeleton DOFs per element and component.
+    n_skel : int
+        Skeleton DOFs of the mesh per component (scalar DOFs 0 … n_skel − 1).
+    scatter : numpy.ndarray of int, shape (nelems, 2 ns, 2 ns)
+        Place of each entry of S_e in the data of the condensed upper triangle
+        (its length for entries outside it: fixed DOFs, the lower triangle).
+    reduced : ReducedSystem
+        Free-DOF maps of the skeleton system (its ``free`` are skeleton DOFs).
+    """
+
+    ops: object
+    ns: int
+    n_skel: int
+    scatter: np.ndarray
+    reduced: ReducedSystem
+
+    @property
+    def skeleton_dofs(self) -> np.ndarray:
+        """Element skeleton DOFs of the vector field, shape (nelems, 2 ns): x then y."""
+        ed, n = self.ops.basis.element_dofs[:self.ns].T, self.ops.n
+        return np.concatenate([ed, ed + n], axis=1)
+
+    @property
+    def interior_dofs(self) -> np.ndarray:
+        """Element interior DOFs of the vector field, shape (nelems, 2 ni): x then y."""
+        ed, n = self.ops.basis.element_dofs[self.ns:].T, self.ops.n
+        return np.concatenate([ed, ed + n], axis=1)
+
+    @property
+    def vector_free(self) -> np.ndarray:
+        """The free skeleton DOFs in the numbering of the whole vector field."""
+        free = self.reduced.free
+        return np.concatenate([free, free + self.ops.n])
+
+    def system(self, lam: float, mass_local: np.ndarray):
+        """The condensed system for λ and the element mass term W (μ M_s, or a
+        μ(x)-weighted mass; shape (nelems, Nb, Nb)); None if an interior block is
+        near-singular (then solve without condensation)."""
+        Dxx, Dxy, Dyy, _ = self.ops.local
+        ns, ne = self.ns, Dxx.shape[0]
+        nb = Dxx.shape[1]
+
+        def part(a, b):
+            """[[K_xx, K_xy], [K_yx, K_yy]] restricted to local rows a, columns b."""
+            ra, rb = range(nb)[a], range(nb)[b]
+            na, nc = len(ra), len(rb)
+            out = np.empty((ne, 2 * na, 2 * nc))
+            for (r, c), coef in (((0, 0), (1 + lam, 1.0)), ((1, 1), (1.0, 1 + lam))):
+                block = out[:, r * na:(r + 1) * na, c * nc:(c + 1) * nc]
+                np.multiply(Dxx[:, a, b], coef[0], out=block)
+                block += coef[1] * Dyy[:, a, b]
+                block -= mass_local[:, a, b]
+            np.multiply(Dxy[:, a, b], lam, out=out[:, :na, nc:])
+            np.multiply(Dxy[:, b, a].transpose(0, 2, 1), lam, out=out[:, na:, :nc])
+            return out
+
+        s, i = slice(0, ns), slice(ns, None)
+        Kii, Kis = part(i, i), part(i, s)
+        with np.errstate(all="ignore"):
+            Kinv = np.linalg.inv(Kii)
+        cond = np.abs(Kii).sum(axis=2).max(axis=1) * np.abs(Kinv).sum(axis=2).max(axis=1)
+        if not np.all(np.isfinite(cond)) or cond.max() > MAX_INTERIOR_CONDITION:
+            return None
+        X = Kinv @ Kis
+        S = part(s, s)
+        S -= Kis.transpose(0, 2, 1) @ X
+        red = self.reduced
+        nnz = len(red.indices)
+        data = np.bincount(self.scatter.ravel(), weights=S.ravel(), minlength=nnz + 1)[:nnz]
+        m2 = 2 * red.m
+        U = sp.csr_matrix((data, red.indices, red.indptr), shape=(m2, m2))
+        U.has_sorted_indices = True
+        return CondensedSystem(self, U, Kinv, X, S)
+
+
+@dataclass(frozen=True, eq=False)
+class CondensedSystem:
+    """The condensed skeleton system for one (λ, μ) and the element maps back.
+
+    Attributes
+    ----------
+    condensation : Condensation
+    U : scipy.sparse.csr_matrix
+        Upper triangle of the free skeleton block of Σ_e S_e (PARDISO's input).
+    Kinv, X, S : numpy.ndarray
+        Per element: K_ii⁻¹ (nelems, 2ni, 2ni), K_ii⁻¹K_is (nelems, 2ni, 2ns), S_e (nelems, 2ns, 2ns).
+    """
+
+    condensation: Condensation
+    U: sp.csr_matrix
+    Kinv: np.ndarray
+    X: np.ndarray
+    S: np.ndarray
+
+    def _scatter(self, values: np.ndarray, n2: int) -> np.ndarray:
+        """Σ_e of element skeleton vectors (nelems, 2ns, k) into a (n2, k) vector."""
+        dofs = self.condensation.skeleton_dofs.ravel()
+        return np.stack([np.bincount(dofs, weights=values[:, :, c].ravel(), minlength=n2)
+                         for c in range(values.shape[2])], axis=1)
+
+    def rhs(self, b: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """Right-hand side of the free skeleton system for the load ``b`` (2N, k) and
+        the Dirichlet values ``u`` (2N, k; zero on the free DOFs)."""
+        c = self.condensation
+        si, ii = c.skeleton_dofs, c.interior_dofs
+        local = -(self.X.transpose(0, 2, 1) @ b[ii]) - self.S @ u[si]
+        return (b + self._scatter(local, b.shape[0]))[c.vector_free]
+
+    def expand(self, x: np.ndarray, b: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """The whole field (2N, k) from the free skeleton values ``x``, the load
+        ``b`` and the Dirichlet values ``u`` (written into a copy of ``u``)."""
+        c = self.condensation
+        out = u.copy()
+        out[c.vector_free] = x
+        ii = c.interior_dofs
+        out[ii] = self.Kinv @ b[ii] - self.X @ out[c.skeleton_dofs]
+        return out
+
+
+class CondensedSolver:
+    """K⁻¹ on whole fields (zero Dirichlet data) through a factorised condensed system:
+    what the resonance estimate's inverse iteration needs."""
+
+    def __init__(self, system: CondensedSystem, lu, fixed_mask: np.ndarray):
+        self.system, self.lu, self.fixed = system, lu, fixed_mask
+
+    def solve(self, b: np.ndarray) -> np.ndarray:
+        """K⁻¹b for b of shape (2N, k) (its fixed rows are ignored; zero in the result)."""
+        b = np.where(self.fixed[:, None], 0.0, b)
+        zero = np.zeros_like(b)
+        x = self.lu.solve(self.system.rhs(b, zero))
+        return self.system.expand(x.reshape(-1, b.shape[1]), b, zero)
+
+
+def condense(ops, fixed: np.ndarray) -> Condensation:
+    """Condensation maps for ``ops`` with both components fixed on the scalar DOFs
+    ``fixed`` (which must be skeleton DOFs: boundary DOFs always are)."""
+    from .forms import _pattern
+
+    ed = ops.basis.element_dofs
+    nb = ed.shape[0]
+    p = int(round((np.sqrt(8 * nb + 1) - 3) / 2))  # nb = (p + 1)(p + 2)/2
+    if (p + 1) * (p + 2) // 2 != nb:
+        raise ValueError(f"not a full Lagrange triangle: {nb} DOFs per element")
+    ns = 3 * p  # vertices and edges
+    n_skel = int(ed[:ns].max()) + 1
+    if ed[ns:].size and int(ed[ns:].min()) < n_skel:
+        raise ValueError("interior DOFs must be numbered after the skeleton DOFs")
+    indptr, indices, inverse = _pattern(np.ascontiguousarray(ed[:ns]), n_skel)
+    reduced = reduce_dirichlet(None, fixed, pattern=(n_skel, indptr, indices))
+    # S_e entry (e, a, b) → its block's scalar values ([C_xx | C_xy | C_yy] stacked,
+    # C_yx dropped: the lower triangle) → its place in the upper triangle's data
+    nnz_s, nnz = len(indices), len(reduced.indices)
+    index_type = np.int32 if nnz < 2**31 - 1 else np.int64
+    place = np.full(3 * nnz_s, nnz, dtype=index_type)
+    place[reduced.source] = np.arange(nnz, dtype=index_type)
+    inverse = inverse.reshape(ed.shape[1], ns, ns)
+    scatter = np.empty((ed.shape[1], 2 * ns, 2 * ns), dtype=index_type)
+    scatter[:, :ns, :ns] = place[inverse]
+    scatter[:, :ns, ns:] = place[inverse + nnz_s]
+    scatter[:, ns:, :ns] = nnz
+    scatter[:, ns:, ns:] = place[inverse + 2 * nnz_s]
+    return Condensation(ops, ns, n_skel, scatter, reduced)
