@@ -18,6 +18,7 @@ element interior): PARDISO's analysis 0.80 → 0.30 s, factorisation 0.51 →
 ~0.2 s for the condensation itself.
 """
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -58,19 +59,19 @@ class Condensation:
     scatter: np.ndarray
     reduced: ReducedSystem
 
-    @property
+    @functools.cached_property
     def skeleton_dofs(self) -> np.ndarray:
         """Element skeleton DOFs of the vector field, shape (nelems, 2 ns): x then y."""
         ed, n = self.ops.basis.element_dofs[:self.ns].T, self.ops.n
         return np.concatenate([ed, ed + n], axis=1)
 
-    @property
+    @functools.cached_property
     def interior_dofs(self) -> np.ndarray:
         """Element interior DOFs of the vector field, shape (nelems, 2 ni): x then y."""
         ed, n = self.ops.basis.element_dofs[self.ns:].T, self.ops.n
         return np.concatenate([ed, ed + n], axis=1)
 
-    @property
+    @functools.cached_property
     def vector_free(self) -> np.ndarray:
         """The free skeleton DOFs in the numbering of the whole vector field."""
         free = self.reduced.free
@@ -142,12 +143,13 @@ class CondensedSystem:
         return np.stack([np.bincount(dofs, weights=values[:, :, c].ravel(), minlength=n2)
                          for c in range(values.shape[2])], axis=1)
 
-    def rhs(self, b: np.ndarray, u: np.ndarray) -> np.ndarray:
+    def rhs(self, b: np.ndarray, u: np.ndarray | None) -> np.ndarray:
         """Right-hand side of the free skeleton system for the load ``b`` (2N, k) and
-        the Dirichlet values ``u`` (2N, k; zero on the free DOFs)."""
+        the Dirichlet values ``u`` (2N, k; zero on the free DOFs; None: all zero)."""
         c = self.condensation
-        si, ii = c.skeleton_dofs, c.interior_dofs
-        local = -(self.X.transpose(0, 2, 1) @ b[ii]) - self.S @ u[si]
+        local = -(self.X.transpose(0, 2, 1) @ b[c.interior_dofs])
+        if u is not None:
+            local -= self.S @ u[c.skeleton_dofs]
         return (b + self._scatter(local, b.shape[0]))[c.vector_free]
 
     def expand(self, x: np.ndarray, b: np.ndarray, u: np.ndarray) -> np.ndarray:
@@ -171,9 +173,8 @@ class CondensedSolver:
     def solve(self, b: np.ndarray) -> np.ndarray:
         """K⁻¹b for b of shape (2N, k) (its fixed rows are ignored; zero in the result)."""
         b = np.where(self.fixed[:, None], 0.0, b)
-        zero = np.zeros_like(b)
-        x = self.lu.solve(self.system.rhs(b, zero))
-        return self.system.expand(x.reshape(-1, b.shape[1]), b, zero)
+        x = self.lu.solve(self.system.rhs(b, None))
+        return self.system.expand(x.reshape(-1, b.shape[1]), b, np.zeros_like(b))
 
 
 def condense(ops, fixed: np.ndarray) -> Condensation:

@@ -32,8 +32,10 @@ import scipy.sparse as sp
 __all__ = ["Operators", "assemble_load", "assemble_operators", "lagrange_element"]
 
 # Elements per chunk in the local contraction: bounds the temporary memory
-# (Nb² × chunk × quadrature points doubles) independently of the mesh size.
-_CHUNK = 8192
+# (Nb × chunk × quadrature points doubles) independently of the mesh size, and
+# keeps each temporary below glibc's 32 MB mmap threshold so that it reuses heap
+# pages instead of faulting in fresh ones (8192 at P6: first call 0.4–1.1 s, 1024: 0.2 s)
+_CHUNK = 1024
 
 
 def lagrange_element(degree: int):
