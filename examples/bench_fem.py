@@ -39,9 +39,7 @@ side by side.
 
 Both codes run single-threaded by default (``--threads``): on a 2-core
 machine shared with other work, MKL's and NGSolve's spinning worker threads
-made both several times slower. pypardiso never releases MKL's factorisation,
-so screenfem leaks one per solve; the benchmark patches pypardiso to release
-it on collection (see ``_free_pardiso_on_collection``).
+made both several times slower.
 
 Writes ``examples/figures/bench_fem_<scene>.json``. Runs from an environment
 without NGSolve (or with ``--no-ngsolve``): screenfem only.
@@ -109,32 +107,6 @@ def _ladder_index(h):
 # --------------------------------------------------------------------------
 # screenfem
 # --------------------------------------------------------------------------
-def _free_pardiso_on_collection():
-    """Make pypardiso release MKL's factorisation when its solver object is collected.
-
-    pypardiso never calls PARDISO's release phase, so every screenfem solve
-    leaks its factorisation (~1 GB at 3e5 DOFs): a sweep of large solves is
-    ended by the OOM killer. Patched here, in the benchmark only (a fix belongs
-    in screenfem/linsolve.py); the cost of the release is inside the timing.
-    """
-    try:
-        import pypardiso
-    except ImportError:
-        return
-    base = pypardiso.PyPardisoSolver
-    if getattr(base, "_bench_frees", False):
-        return
-
-    class Freeing(base):
-        _bench_frees = True
-
-        def __del__(self):
-            with contextlib.suppress(Exception):
-                self.free_memory(everything=True)
-
-    pypardiso.PyPardisoSolver = Freeing
-
-
 class ScreenfemCode:
     name = "screenfem"
     degrees = (6, 5, 4, 3, 2)
@@ -145,7 +117,6 @@ class ScreenfemCode:
         self.exact = sf.RadialField(r_in, r_out, LAM, self.mu)
         self._tmp = Path(tempfile.mkdtemp(prefix="bench_fem_meshes_"))
         self._saved_env = os.environ.get("SCREENFEM_MESH_CACHE")
-        _free_pardiso_on_collection()
         for k in (2, 3, 4, 5, 6):  # untimed warm-up: imports, first-call set-up
             self._cold()
             sf.solve(sf.Annulus(0.5, 1.0), lam=LAM, mu=0.0, degree=k, h=0.5)

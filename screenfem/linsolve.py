@@ -67,8 +67,12 @@ def _pardiso(K, symmetric: bool, upper: bool):
     A = K if upper else sp.triu(K, format="csr") if symmetric else sp.csr_matrix(K)
     A.sort_indices()
     if symmetric:
-        for i, v in ((1, 1), (2, 2), (10, 8), (11, 0), (13, 0), (21, 1)):
-            solver.set_iparm(i, v)  # own settings; METIS; 1e-8 pivot perturbation
+        # own settings; minimum-degree ordering; 1e-8 pivot perturbation. Minimum
+        # degree against METIS, analysis + factorisation at P6, measured here:
+        # 0.052 vs 0.060 s (1.2e4 condensed DOFs), 0.25 vs 0.27 s (4e4), 0.67 vs
+        # 0.70 s (8e4), 1.23 vs 1.35 s (1.9e5 uncondensed), same factor size.
+        for i, v in ((1, 1), (2, 0), (10, 8), (11, 0), (13, 0), (21, 1)):
+            solver.set_iparm(i, v)
     solver.factorize(A)
     # iparm(15): peak of the analysis; iparm(16) + iparm(17): factor + solve (KiB)
     kib = max(solver.get_iparm(15), solver.get_iparm(16) + solver.get_iparm(17))

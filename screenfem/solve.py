@@ -213,7 +213,11 @@ def _nearest_eigenvalue(lu, m_apply, mu, size, block=4, max_iters=8, rtol=1e-2, 
     non-radial eigenvalues are double, and with a block of two, μ between two
     pairs gave a Ritz value mixing both (154.45 reported for μ = 154.2, between
     151.73 and 156.79: amplification 620 instead of 61). Iterates until the
-    nearest Ritz value changes by less than ``rtol`` × |μ − μ_n|.
+    nearest Ritz value is within ``rtol`` × |μ − μ_n| of its limit: either its
+    last change is below that, or, once the changes shrink by a factor q ≤ 1/2
+    per step, the remaining error of a linearly convergent sequence,
+    change · q/(1 − q), is (Ritz values converge faster still: this saves a step
+    with a margin).
 
     Each step costs one block solve and one mass product: with Z = (K − μM)⁻¹MY
     = QR, the projected shifted matrix is Qᵀ(K − μM)Q = QᵀMY R⁻¹, so K itself is
@@ -224,7 +228,7 @@ def _nearest_eigenvalue(lu, m_apply, mu, size, block=4, max_iters=8, rtol=1e-2, 
     rng = np.random.default_rng(seed)  # fixed seed: reproducible diagnostics
     Y = rng.standard_normal((size, block))
     MY = m_apply(Y)
-    prev = math.nan
+    prev = last_change = math.nan
     for it in range(max_iters):
         Q, R = np.linalg.qr(lu.solve(MY))
         MQ = m_apply(Q)
@@ -234,9 +238,12 @@ def _nearest_eigenvalue(lu, m_apply, mu, size, block=4, max_iters=8, rtol=1e-2, 
             nu = np.linalg.eigvals(np.linalg.solve(Mr, 0.5 * (Kr + Kr.T))).real
             near = mu + nu[np.argmin(np.abs(nu))]
             # 1 % of the distance |μ − μ_n|: the amplification to 1 %, cheap far away
-            if abs(near - prev) <= max(rtol * abs(near - mu), 1e-12 * abs(near)):
+            goal = max(rtol * abs(near - mu), 1e-12 * abs(near))
+            change = abs(near - prev)
+            q = change / last_change
+            if change <= goal or (q <= 0.5 and change * q / (1.0 - q) <= goal):
                 break
-            prev = near
+            prev, last_change = near, change
         MY = MQ
     return near
 
