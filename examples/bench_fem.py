@@ -39,7 +39,9 @@ side by side.
 
 Both codes run single-threaded by default (``--threads``): on a 2-core
 machine shared with other work, MKL's and NGSolve's spinning worker threads
-made both several times slower.
+made both several times slower. numpy's transparent-huge-page requests are
+switched off (``NUMPY_MADVISE_HUGEPAGE=0``, unless set): on this machine they
+stalled large allocations in memory compaction, at random.
 
 Writes ``examples/figures/bench_fem_<scene>.json``. Runs from an environment
 without NGSolve (or with ``--no-ngsolve``): screenfem only.
@@ -72,6 +74,10 @@ def _threads_from_argv(argv) -> int:
 if __name__ == "__main__":
     for _var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
         os.environ[_var] = str(_threads_from_argv(sys.argv[1:]))
+    # numpy asks for transparent huge pages on large arrays; with the kernel's
+    # defrag=madvise that stalls in memory compaction here: the same P6 solve at
+    # 5e5 DOFs assembled in 2.6 s or 4.6 s from run to run, 2.6 s every time without
+    os.environ.setdefault("NUMPY_MADVISE_HUGEPAGE", "0")
 
 import numpy as np  # noqa: E402
 
@@ -483,6 +489,9 @@ def bench_scene(scene, *, use_ngsolve, repeats, profile, threads=1, solvers=True
         table[f"{t:g}"] = entry = {c.name: time_to(timed[c.name], t) for c in codes}
         a, b = entry.get("screenfem"), entry.get("ngsolve")
         entry["ratio"] = a["seconds"] / b["seconds"] if a and b else None
+        # screenfem's resonance estimate is a check NGSolve does not make: its share
+        entry["ratio_without_diagnostics"] = (
+            (a["seconds"] - a["parts"]["diagnostics"]) / b["seconds"] if a and b else None)
         # both codes restricted to p <= 4 (screenfem's degrees before P5/P6)
         a4 = entry["screenfem_p_le_4"] = time_to(timed["screenfem"], t, max_degree=4)
         if use_ngsolve:
@@ -563,6 +572,14 @@ def print_table(results):
             ratio = f"{e['ratio_interpolated']:.2f}" if e.get("ratio_interpolated") else "-"
             print(f"{res['scene']:<6} {t:>6} | {short(ip.get('screenfem')):<44} | "
                   f"{short(ip.get('ngsolve')) if 'ngsolve' in ip else 'not run':<42} | {ratio}")
+    print("screenfem without its resonance estimate (the same runs less their diagnostics part):")
+    for res in results:
+        for t, e in res["time_to"].items():
+            a = e.get("screenfem")
+            ratio = f"{e['ratio_without_diagnostics']:.2f}" if e.get("ratio_without_diagnostics") else "-"
+            if a:
+                print(f"{res['scene']:<6} {t:>6} | P{a['degree']} {a['seconds']:7.2f} s less "
+                      f"{a['parts']['diagnostics']:.2f} s diagnostics{'':<14} | {'':<42} | {ratio}")
     print("both codes restricted to p <= 4:")
     for res in results:
         for t, e in res["time_to"].items():

@@ -33,6 +33,8 @@ MIN_DEGREE = 4
 #: An interior block with a larger ∞-norm condition number is not eliminated
 #: (μ near an eigenvalue of one element's interior Dirichlet problem).
 MAX_INTERIOR_CONDITION = 1e10
+#: Elements per chunk of :meth:`Condensation.system`.
+_CHUNK = 1024
 
 
 @dataclass(frozen=True, eq=False)
@@ -46,9 +48,12 @@ class Condensation:
         Skeleton DOFs per element and component.
     n_skel : int
         Skeleton DOFs of the mesh per component (scalar DOFs 0 … n_skel − 1).
-    scatter : numpy.ndarray of int, shape (nelems, 2 ns, 2 ns)
-        Place of each entry of S_e in the data of the condensed upper triangle
-        (its length for entries outside it: fixed DOFs, the lower triangle).
+    picked, place : numpy.ndarray of int
+        The entries of the flattened S_e (all elements) that belong to the
+        condensed upper triangle (not to fixed DOFs or the lower triangle), and
+        their places in its data.
+    boundary : numpy.ndarray of int
+        The elements with a fixed DOF (sorted).
     reduced : ReducedSystem
         Free-DOF maps of the skeleton system (its ``free`` are skeleton DOFs).
     """
@@ -56,7 +61,9 @@ class Condensation:
     ops: object
     ns: int
     n_skel: int
-    scatter: np.ndarray
+    picked: np.ndarray
+    place: np.ndarray
+    boundary: np.ndarray
     reduced: ReducedSystem
 
     @functools.cached_property
@@ -82,40 +89,52 @@ class Condensation:
         μ(x)-weighted mass; shape (nelems, Nb, Nb)); None if an interior block is
         near-singular (then solve without condensation)."""
         Dxx, Dxy, Dyy, _ = self.ops.local
-        ns, ne = self.ns, Dxx.shape[0]
-        nb = Dxx.shape[1]
+        ne, nb = Dxx.shape[:2]
+        ns, ni = self.ns, nb - self.ns
+        s_, i_ = slice(0, ns), slice(ns, None)
 
-        def part(a, b):
-            """[[K_xx, K_xy], [K_yx, K_yy]] restricted to local rows a, columns b."""
-            ra, rb = range(nb)[a], range(nb)[b]
-            na, nc = len(ra), len(rb)
-            out = np.empty((ne, 2 * na, 2 * nc))
-            for (r, c), coef in (((0, 0), (1 + lam, 1.0)), ((1, 1), (1.0, 1 + lam))):
-                block = out[:, r * na:(r + 1) * na, c * nc:(c + 1) * nc]
-                np.multiply(Dxx[:, a, b], coef[0], out=block)
-                block += coef[1] * Dyy[:, a, b]
-                block -= mass_local[:, a, b]
-            np.multiply(Dxy[:, a, b], lam, out=out[:, :na, nc:])
-            np.multiply(Dxy[:, b, a].transpose(0, 2, 1), lam, out=out[:, na:, :nc])
+        def part(e, a, b):
+            """[[K_xx, K_xy], [K_yx, K_yy]] of elements e, local rows a, columns b."""
+            na, nc = len(range(nb)[a]), len(range(nb)[b])
+            out = np.empty((e.stop - e.start, 2 * na, 2 * nc))
+            for r, cx, cy in ((0, 1 + lam, 1.0), (1, 1.0, 1 + lam)):
+                block = out[:, r * na:(r + 1) * na, r * nc:(r + 1) * nc]
+                np.multiply(Dxx[e, a, b], cx, out=block)
+                block += cy * Dyy[e, a, b]
+                block -= mass_local[e, a, b]
+            np.multiply(Dxy[e, a, b], lam, out=out[:, :na, nc:])
+            np.multiply(Dxy[e, b, a].transpose(0, 2, 1), lam, out=out[:, na:, :nc])
             return out
 
-        s, i = slice(0, ns), slice(ns, None)
-        Kii, Kis = part(i, i), part(i, s)
-        with np.errstate(all="ignore"):
-            Kinv = np.linalg.inv(Kii)
-        cond = np.abs(Kii).sum(axis=2).max(axis=1) * np.abs(Kinv).sum(axis=2).max(axis=1)
-        if not np.all(np.isfinite(cond)) or cond.max() > MAX_INTERIOR_CONDITION:
-            return None
-        X = Kinv @ Kis
-        S = part(s, s)
-        S -= Kis.transpose(0, 2, 1) @ X
+        Kinv = np.empty((ne, 2 * ni, 2 * ni))
+        X = np.empty((ne, 2 * ni, 2 * ns))
+        values = np.empty(len(self.picked))
+        S_boundary = np.empty((len(self.boundary), 2 * ns, 2 * ns))
+        size = (2 * ns) ** 2
+        # in chunks: the temporaries stay small and are reused (the first touch
+        # of fresh pages cost as much as the arithmetic at 5e5 DOFs, measured)
+        cuts = np.searchsorted(self.picked, np.arange(0, ne + _CHUNK, _CHUNK) * size)
+        bcuts = np.searchsorted(self.boundary, np.arange(0, ne + _CHUNK, _CHUNK))
+        for k, start in enumerate(range(0, ne, _CHUNK)):
+            e = slice(start, min(start + _CHUNK, ne))
+            Kii, Kis = part(e, i_, i_), part(e, i_, s_)
+            with np.errstate(all="ignore"):
+                Kinv[e] = np.linalg.inv(Kii)
+            cond = np.abs(Kii).sum(axis=2).max(axis=1) * np.abs(Kinv[e]).sum(axis=2).max(axis=1)
+            if not np.all(np.isfinite(cond)) or cond.max() > MAX_INTERIOR_CONDITION:
+                return None
+            np.matmul(Kinv[e], Kis, out=X[e])
+            S = part(e, s_, s_)
+            S -= Kis.transpose(0, 2, 1) @ X[e]
+            values[cuts[k]:cuts[k + 1]] = S.ravel()[self.picked[cuts[k]:cuts[k + 1]] - start * size]
+            S_boundary[bcuts[k]:bcuts[k + 1]] = S[self.boundary[bcuts[k]:bcuts[k + 1]] - start]
         red = self.reduced
         nnz = len(red.indices)
-        data = np.bincount(self.scatter.ravel(), weights=S.ravel(), minlength=nnz + 1)[:nnz]
+        data = np.bincount(self.place, weights=values, minlength=nnz)
         m2 = 2 * red.m
         U = sp.csr_matrix((data, red.indices, red.indptr), shape=(m2, m2))
         U.has_sorted_indices = True
-        return CondensedSystem(self, U, Kinv, X, S)
+        return CondensedSystem(self, U, Kinv, X, S_boundary)
 
 
 @dataclass(frozen=True, eq=False)
@@ -127,15 +146,17 @@ class CondensedSystem:
     condensation : Condensation
     U : scipy.sparse.csr_matrix
         Upper triangle of the free skeleton block of Σ_e S_e (PARDISO's input).
-    Kinv, X, S : numpy.ndarray
-        Per element: K_ii⁻¹ (nelems, 2ni, 2ni), K_ii⁻¹K_is (nelems, 2ni, 2ns), S_e (nelems, 2ns, 2ns).
+    Kinv, X : numpy.ndarray
+        Per element: K_ii⁻¹ (nelems, 2ni, 2ni) and K_ii⁻¹K_is (nelems, 2ni, 2ns).
+    S_boundary : numpy.ndarray
+        S_e of the elements with Dirichlet DOFs (the only ones the lifting needs).
     """
 
     condensation: Condensation
     U: sp.csr_matrix
     Kinv: np.ndarray
     X: np.ndarray
-    S: np.ndarray
+    S_boundary: np.ndarray
 
     def _scatter(self, values: np.ndarray, n2: int) -> np.ndarray:
         """Σ_e of element skeleton vectors (nelems, 2ns, k) into a (n2, k) vector."""
@@ -148,8 +169,8 @@ class CondensedSystem:
         the Dirichlet values ``u`` (2N, k; zero on the free DOFs; None: all zero)."""
         c = self.condensation
         local = -(self.X.transpose(0, 2, 1) @ b[c.interior_dofs])
-        if u is not None:
-            local -= self.S @ u[c.skeleton_dofs]
+        if u is not None:  # u vanishes on every element without Dirichlet DOFs
+            local[c.boundary] -= self.S_boundary @ u[c.skeleton_dofs[c.boundary]]
         return (b + self._scatter(local, b.shape[0]))[c.vector_free]
 
     def expand(self, x: np.ndarray, b: np.ndarray, u: np.ndarray) -> np.ndarray:
@@ -196,13 +217,17 @@ def condense(ops, fixed: np.ndarray) -> Condensation:
     # S_e entry (e, a, b) → its block's scalar values ([C_xx | C_xy | C_yy] stacked,
     # C_yx dropped: the lower triangle) → its place in the upper triangle's data
     nnz_s, nnz = len(indices), len(reduced.indices)
-    index_type = np.int32 if nnz < 2**31 - 1 else np.int64
-    place = np.full(3 * nnz_s, nnz, dtype=index_type)
-    place[reduced.source] = np.arange(nnz, dtype=index_type)
+    place = np.full(3 * nnz_s, nnz, dtype=np.int64)
+    place[reduced.source] = np.arange(nnz)
     inverse = inverse.reshape(ed.shape[1], ns, ns)
-    scatter = np.empty((ed.shape[1], 2 * ns, 2 * ns), dtype=index_type)
+    scatter = np.empty((ed.shape[1], 2 * ns, 2 * ns), dtype=np.int64)
     scatter[:, :ns, :ns] = place[inverse]
     scatter[:, :ns, ns:] = place[inverse + nnz_s]
     scatter[:, ns:, :ns] = nnz
     scatter[:, ns:, ns:] = place[inverse + 2 * nnz_s]
-    return Condensation(ops, ns, n_skel, scatter, reduced)
+    scatter = scatter.ravel()
+    picked = np.flatnonzero(scatter < nnz)
+    is_fixed = np.zeros(ops.n, dtype=bool)
+    is_fixed[np.asarray(fixed, dtype=np.int64)] = True
+    boundary = np.flatnonzero(is_fixed[ed[:ns]].any(axis=0))
+    return Condensation(ops, ns, n_skel, picked, scatter[picked], boundary, reduced)

@@ -118,37 +118,41 @@ def reduce_dirichlet(ops, fixed: np.ndarray, pattern=None) -> ReducedSystem:
     uses :meth:`ReducedSystem.matrix_from` only).
     """
     n, indptr_s, indices_s = (ops.n, ops.indptr, ops.indices) if pattern is None else pattern
+    s = len(indices_s)
+    # 32-bit indices where they fit: half the memory traffic of these passes
+    it = np.int32 if 3 * s < 2**31 - 1 else np.int64
     is_free = np.ones(n, dtype=bool)
     is_free[np.asarray(fixed, dtype=np.int64)] = False
     free = np.flatnonzero(is_free)
     m = len(free)
-    renumber = np.full(n, -1, dtype=np.int64)
-    renumber[free] = np.arange(m)
+    renumber = np.full(n, -1, dtype=it)
+    renumber[free] = np.arange(m, dtype=it)
 
-    rows = np.repeat(np.arange(n), np.diff(indptr_s))
-    keep = np.flatnonzero(is_free[rows] & is_free[indices_s])  # places in the scalar values
+    rows = np.repeat(np.arange(n, dtype=it), np.diff(indptr_s))
+    keep = np.flatnonzero(is_free[rows] & is_free[indices_s]).astype(it)  # places in the values
     r, c = renumber[rows[keep]], renumber[indices_s[keep]]
+    del rows
     n_all = np.bincount(r, minlength=m)
     upper = c >= r
-    n_up = np.bincount(r[upper], minlength=m)
+    ru = r[upper]
+    n_up = np.bincount(ru, minlength=m)
     ff_indptr = np.zeros(m + 1, dtype=np.int64)
     np.cumsum(n_all, out=ff_indptr[1:])
-    rank = np.arange(len(keep)) - ff_indptr[r]  # place of each entry within its row
-    rank_up = (rank - (n_all - n_up)[r])[upper]  # … within the row's upper suffix
+    rank = np.arange(len(keep), dtype=it) - ff_indptr[:-1].astype(it)[r]  # place within its row
+    rank_up = rank[upper] - (n_all - n_up).astype(it)[ru]  # … within the row's upper suffix
 
     indptr = np.zeros(2 * m + 1, dtype=np.int64)
     np.cumsum(np.concatenate([n_up + n_all, n_up]), out=indptr[1:])
-    s = len(indices_s)
-    index_type = np.int32 if 3 * s < 2**31 else np.int64
-    source = np.empty(indptr[-1], dtype=index_type)
+    source = np.empty(indptr[-1], dtype=it)
     indices = np.empty(indptr[-1], dtype=np.int32)
-    ru = r[upper]
+    start = indptr.astype(it)
+    keep_up, c_up = keep[upper], c[upper]
     for dest, cols, src in (
-        (indptr[ru] + rank_up, c[upper], keep[upper]),  # C_xx, upper
-        (indptr[r] + n_up[r] + rank, c + m, s + keep),  # C_xy, whole rows
-        (indptr[m + ru] + rank_up, c[upper] + m, 2 * s + keep[upper]),  # C_yy, upper
+        (start[ru] + rank_up, c_up, keep_up),  # C_xx, upper
+        (start[r] + n_up.astype(it)[r] + rank, c + m, keep + s),  # C_xy, whole rows
+        (start[m + ru] + rank_up, c_up + m, keep_up + 2 * s),  # C_yy, upper
     ):
         indices[dest] = cols
         source[dest] = src
     return ReducedSystem(ops, n, free, indptr, indices, source, ff_indptr,
-                         c.astype(np.int32), keep.astype(index_type))
+                         c.astype(np.int32), keep)
