@@ -5,7 +5,7 @@ Every case runs in a fresh subprocess (so that the peak resident memory,
 on the ring annulus r_in = 0.1, r_out = 1, λ = 3, κ̃ = 6.2, up to about 1e6
 DOFs.  Prints a table and writes JSON::
 
-    python examples/bench_large.py                      # P3/P4 up to ~1.2e6 DOFs, PARDISO and SuperLU
+    python examples/bench_large.py                      # P3/P4/P6 up to ~1e6 DOFs, PARDISO and SuperLU
     python examples/bench_large.py --quick              # up to ~2e5 DOFs
     python examples/bench_large.py --json examples/figures/bench_large.json
 
@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import resource
 import subprocess
 import sys
@@ -44,7 +45,9 @@ def one(degree: int, h: float, backend: str) -> dict:
 def cases(quick: bool):
     p3 = (0.04, 0.02) if quick else (0.04, 0.02, 0.0125, 0.009)
     p4 = (0.05, 0.025) if quick else (0.05, 0.025, 0.0125)
-    out = [(3, h, "pardiso") for h in p3] + [(4, h, "pardiso") for h in p4]
+    p6 = (0.05,) if quick else (0.05, 0.025, 0.0175)  # P4–P6 condense element interiors
+    out = ([(3, h, "pardiso") for h in p3] + [(4, h, "pardiso") for h in p4]
+           + [(6, h, "pardiso") for h in p6])
     # SuperLU (the fallback) on the same systems up to ~2e5 DOFs: beyond, minutes
     out += [(3, 0.04, "superlu"), (3, 0.02, "superlu"), (4, 0.05, "superlu")]
     return out
@@ -67,8 +70,10 @@ def main(argv=None) -> int:
     for deg, h, backend in cases(args.quick):
         if backend not in available_backends():
             continue
+        # no transparent-huge-page requests: see examples/bench_fem.py
+        env = {**os.environ, "NUMPY_MADVISE_HUGEPAGE": os.environ.get("NUMPY_MADVISE_HUGEPAGE", "0")}
         run = subprocess.run([sys.executable, __file__, "--one", str(deg), str(h), backend],
-                             capture_output=True, text=True, check=False)
+                             capture_output=True, text=True, check=False, env=env)
         if run.returncode:
             print(f"{deg:3d} {h:7g} {backend:>8}  failed: {run.stderr.strip().splitlines()[-1]}")
             continue
