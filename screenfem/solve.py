@@ -458,18 +458,23 @@ def _default_layer(geometry, mu, lam) -> float:
     return 1.0 / kappa if kappa * size > 3.0 else 0.0
 
 
-def _degree_for(tol: float, kappa_tilde: float) -> int:
+def _degree_for(tol: float, kappa_tilde: float, oscillatory: bool = True) -> int:
     """Degree for a tolerance: higher degree wins once the error target is small
-    (work-precision measured here), and pollution at large κ̃ favours P4 (the
-    pollution term grows like κ(κh)^(2k)): at κ̃ = 50, tol = 1e-3, P3 needed
-    313 k DOFs.
+    (work-precision measured here), and pollution at large κ̃ (μ > 0 only)
+    favours P4 (the pollution term grows like κ(κh)^(2k)): at κ̃ = 50, tol =
+    1e-3, P3 needed 313 k DOFs. Strong screening (μ < 0) has no pollution, its
+    cost is the boundary layer's mesh, where P3 did best: at κ̃ = 1e4, tol =
+    1e-3, P2 took 316 s (1.1e6 DOFs, error 5.9e-4, one refinement), P3 286 s
+    (7.8e5 DOFs, 2.9e-4), P4 493 s (1.4e6 DOFs, 3.2e-5), measured.
 
     P6 from tol ≤ 1e-6 on: ``solve(tol=)`` end to end on the ring (r_in = 0.1,
     κ̃ = 6.2, 2 shared cores) took at 1e-6 P3 36–42 s, P4 8.4–9.1 s, P6 6.9–7.5 s;
     at 1e-8 P4 100 s, P5 50 s, P6 21 s; at 1e-9 P4 335 s, P5 127 s, P6 58 s.
     """
     k = 2 if tol >= 1e-3 else 3 if tol > 1e-6 else 6
-    return 4 if kappa_tilde > 30 else k
+    if kappa_tilde > 30:
+        return 4 if oscillatory else max(k, 3)
+    return k
 
 
 def _elements_per_wavelength(k: int) -> float:
@@ -486,7 +491,7 @@ def _solve_to_tol(geometry, tol, degree, h, grading, layer, kw) -> Solution:
     size = float(getattr(geometry, "outer_size", getattr(geometry, "r_out", 1.0)))
     mu, lam = kw["mu"], kw["lam"]
     kappa = 0.0 if callable(mu) else math.sqrt(abs(check_finite("mu", mu)) / (1.0 + lam))
-    k = _degree_for(tol, kappa * size) if degree is None else degree
+    k = _degree_for(tol, kappa * size, not callable(mu) and mu > 0) if degree is None else degree
     if h is None:
         # a few elements per wavelength 2π/κ to start, never coarser than size/6:
         # the 2h comparison mesh must already be in the asymptotic range

@@ -24,6 +24,7 @@ SLOW = [
         strict=True, reason="tol met (9.4e-5) but the Richardson estimate is 6.5x pessimistic: "
                             "the 2h mesh is pre-asymptotic at the 1e-4 grain")),   # tiny grain
     (0.1, 1e3, True, 1e-3),     # κ̃ = 1e3: layer of width 1e-3 r_out
+    (0.1, 1e4, True, 1e-3),     # κ̃ = 1e4: 1e-4 r_out (~5 min, 1.1e6 DOFs)
     (0.1, 25.0, False, 1e-3),   # pollution regime
 ]
 
@@ -45,6 +46,9 @@ def test_tol_is_met_and_estimate_is_honest(r_in, kt, screened, tol):
 def test_tol_extreme_cases(r_in, kt, screened, tol):
     sol, true = _case(r_in, kt, screened, tol)
     _check(sol, true, tol)
+    if screened:  # through the layer and beyond: no oscillation
+        p = sol.radial_profile(r_in + np.geomspace(1e-3 / kt, 1.0 - r_in, 40), n_theta=16)
+        assert np.all(np.diff(p) < 1e-6) and p.min() > -1e-6
 
 
 def test_strong_screening_profile_does_not_oscillate():
