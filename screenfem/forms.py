@@ -86,6 +86,8 @@ class _MemoMapping:
         self._last = None
 
     def __getattr__(self, name):
+        if name.startswith("__") or name in ("_mapping", "_last"):  # e.g. while unpickling
+            raise AttributeError(name)
         return getattr(self._mapping, name)
 
     def invDF(self, X, tind=None):  # noqa: N802 (scikit-fem's name)

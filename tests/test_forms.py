@@ -1,0 +1,47 @@
+"""Element integrals and the basis: equal to plain scikit-fem / einsum references."""
+
+import copy
+import pickle
+
+import numpy as np
+import pytest
+import skfem
+
+import screenfem as sf
+from screenfem.forms import _local_matrices, _MemoMapping, scalar_basis
+from screenfem.meshing import mesh_geometry
+
+GEOMETRY = sf.PerturbedAnnulus(0.15, 1.0, modes=((3, 0.1, 0.0),), offset=(0.1, 0.05))
+
+
+@pytest.fixture(scope="module", params=[2, 6])
+def basis(request):
+    degree = request.param
+    return scalar_basis(mesh_geometry(GEOMETRY, 0.3, order=2 if degree <= 2 else degree), degree)
+
+
+def test_memoised_mapping_gives_scikit_fems_basis(basis):
+    ref = skfem.CellBasis(basis.mesh, basis.elem, quadrature=basis.quadrature)  # its own mapping
+    for a, b in zip(basis.basis, ref.basis, strict=True):
+        np.testing.assert_array_equal(a[0].grad, b[0].grad)
+        np.testing.assert_array_equal(np.asarray(a[0]), np.asarray(b[0]))
+    np.testing.assert_array_equal(basis.dx, ref.dx)
+
+
+def test_local_matrices_equal_the_einsum_reference(basis):
+    nb = basis.Nbfun
+    phi = np.stack([np.asarray(basis.basis[i][0]) for i in range(nb)])
+    grad = np.stack([basis.basis[i][0].grad for i in range(nb)])
+    got = _local_matrices(basis)
+    for k, (a, b) in enumerate(((grad[:, 0], grad[:, 0]), (grad[:, 0], grad[:, 1]),
+                                (grad[:, 1], grad[:, 1]), (phi, phi))):
+        ref = np.einsum("ieq,jeq,eq->eij", a, b, basis.dx)
+        np.testing.assert_allclose(got[k], ref, rtol=0, atol=1e-13 * np.abs(ref).max())
+
+
+def test_memoised_mapping_copies_and_pickles():
+    m = _MemoMapping(skfem.MeshTri().refined(1)._mapping())
+    X = np.array([[0.2], [0.3]])
+    for other in (pickle.loads(pickle.dumps(m)), copy.deepcopy(m)):
+        np.testing.assert_array_equal(other.invDF(X), m.invDF(X))
+        np.testing.assert_array_equal(other.F(X), m.F(X))
