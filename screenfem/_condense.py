@@ -79,6 +79,13 @@ class Condensation:
         return np.concatenate([ed, ed + n], axis=1)
 
     @functools.cached_property
+    def skeleton_sum(self) -> sp.csr_matrix:
+        """Σ_e over element skeleton vectors as a sparse (2N, nelems·2ns) 0/1 matrix."""
+        from .forms import element_sum_matrix
+
+        return element_sum_matrix(self.skeleton_dofs, 2 * self.ops.n)
+
+    @functools.cached_property
     def vector_free(self) -> np.ndarray:
         """The free skeleton DOFs in the numbering of the whole vector field."""
         free = self.reduced.free
@@ -158,11 +165,9 @@ class CondensedSystem:
     X: np.ndarray
     S_boundary: np.ndarray
 
-    def _scatter(self, values: np.ndarray, n2: int) -> np.ndarray:
-        """Σ_e of element skeleton vectors (nelems, 2ns, k) into a (n2, k) vector."""
-        dofs = self.condensation.skeleton_dofs.ravel()
-        return np.stack([np.bincount(dofs, weights=values[:, :, c].ravel(), minlength=n2)
-                         for c in range(values.shape[2])], axis=1)
+    def _scatter(self, values: np.ndarray) -> np.ndarray:
+        """Σ_e of element skeleton vectors (nelems, 2ns, k) into a (2N, k) array."""
+        return self.condensation.skeleton_sum @ values.reshape(-1, values.shape[2])
 
     def rhs(self, b: np.ndarray, u: np.ndarray | None) -> np.ndarray:
         """Right-hand side of the free skeleton system for the load ``b`` (2N, k) and
@@ -171,7 +176,7 @@ class CondensedSystem:
         local = -(self.X.transpose(0, 2, 1) @ b[c.interior_dofs])
         if u is not None:  # u vanishes on every element without Dirichlet DOFs
             local[c.boundary] -= self.S_boundary @ u[c.skeleton_dofs[c.boundary]]
-        return (b + self._scatter(local, b.shape[0]))[c.vector_free]
+        return (b + self._scatter(local))[c.vector_free]
 
     def expand(self, x: np.ndarray, b: np.ndarray, u: np.ndarray) -> np.ndarray:
         """The whole field (2N, k) from the free skeleton values ``x``, the load

@@ -176,17 +176,16 @@ class Operators:
         """∫ 1 dx over the mesh (the sum of all scalar mass entries)."""
         return float(self.local[3].sum())
 
+    @functools.cached_property
+    def _element_sum(self) -> sp.csr_matrix:
+        return element_sum_matrix(self.basis.element_dofs.T, self.n)
+
     def mass_apply(self, Y: np.ndarray) -> np.ndarray:
         """M Y on all 2N DOFs element by element (nothing assembled); Y of shape (2N, k)."""
         dofs = self.basis.element_dofs.T  # (nelems, Nb)
-        n = self.n
-        out = np.empty_like(Y)
-        for c in range(2):
-            local = self.local[3] @ Y[dofs + c * n]  # (nelems, Nb, k)
-            for k in range(Y.shape[1]):
-                out[c * n:(c + 1) * n, k] = np.bincount(dofs.ravel(), weights=local[:, :, k].ravel(),
-                                                        minlength=n)
-        return out
+        n, k = self.n, Y.shape[1]
+        return np.concatenate([self._element_sum @ (self.local[3] @ Y[dofs + c * n]).reshape(-1, k)
+                               for c in range(2)])
 
     def stiffness(self, lam: float, mu: float) -> sp.csr_matrix:
         """K = A + λB − μM."""
@@ -221,6 +220,14 @@ class Operators:
         """∫ w(x) d·v for a callable w: points (2, ...) → values (...) (e.g. μ(x))."""
         Ms = self.scalar(self.weighted_mass_values(weight))
         return sp.block_diag([Ms, Ms], format="csr")
+
+
+def element_sum_matrix(dofs: np.ndarray, n: int) -> sp.csr_matrix:
+    """Σ_e over element vectors on the DOFs ``dofs`` (nelems, m) as a sparse
+    (n, nelems·m) 0/1 matrix: one product sums all columns of a block (a
+    bincount per column took 2-3× as long for four columns, measured)."""
+    size = dofs.size  # column e·m + a holds a one in row dofs[e, a]
+    return sp.csc_matrix((np.ones(size), dofs.ravel(), np.arange(size + 1)), shape=(n, size)).tocsr()
 
 
 def _pattern(element_dofs: np.ndarray, n: int):
