@@ -553,39 +553,33 @@ def print_table(results):
 
     def cell(b):
         if not b:
-            return f"{'not reached':<42}"
+            return "not reached"
         return f"P{b['degree']} {b['h']:<7.4f} {b['ndofs']:>8d} {b['l2']:.2e} {b['seconds']:7.2f}"
 
-    for res in results:
-        for t, e in res["time_to"].items():
-            ratio = f"{e['ratio']:.2f}" if e.get("ratio") else "-"
-            print(f"{res['scene']:<6} {t:>6} | {cell(e.get('screenfem')):<44} | "
-                  f"{cell(e.get('ngsolve')) if 'ngsolve' in e else 'not run':<42} | {ratio}")
+    def short(b):
+        return f"P{b['degree']} {b['seconds']:7.2f} s" if b else "not reached"
+
+    def rows(key, left, right):
+        """One line per scene and tolerance: left and right cells, and the ratio ``key``."""
+        for res in results:
+            for t, e in res["time_to"].items():
+                ratio = f"{e[key]:.2f}" if e.get(key) else "-"
+                print(f"{res['scene']:<6} {t:>6} | {left(e):<44} | {right(e):<42} | {ratio}")
+
+    rows("ratio", lambda e: cell(e.get("screenfem")),
+         lambda e: cell(e.get("ngsolve")) if "ngsolve" in e else "not run")
     print("log-log interpolated between ladder points (less sensitive to the ladder's steps):")
-    for res in results:
-        for t, e in res["time_to"].items():
-            ip = e.get("interpolated", {})
-
-            def short(b):
-                return f"P{b['degree']} {b['seconds']:7.2f} s" if b else "not reached"
-
-            ratio = f"{e['ratio_interpolated']:.2f}" if e.get("ratio_interpolated") else "-"
-            print(f"{res['scene']:<6} {t:>6} | {short(ip.get('screenfem')):<44} | "
-                  f"{short(ip.get('ngsolve')) if 'ngsolve' in ip else 'not run':<42} | {ratio}")
+    rows("ratio_interpolated", lambda e: short(e.get("interpolated", {}).get("screenfem")),
+         lambda e: short(e["interpolated"].get("ngsolve")) if "ngsolve" in e.get("interpolated", {})
+         else "not run")
     print("screenfem without its resonance estimate (the same runs less their diagnostics part):")
-    for res in results:
-        for t, e in res["time_to"].items():
-            a = e.get("screenfem")
-            ratio = f"{e['ratio_without_diagnostics']:.2f}" if e.get("ratio_without_diagnostics") else "-"
-            if a:
-                print(f"{res['scene']:<6} {t:>6} | P{a['degree']} {a['seconds']:7.2f} s less "
-                      f"{a['parts']['diagnostics']:.2f} s diagnostics{'':<14} | {'':<42} | {ratio}")
+    rows("ratio_without_diagnostics",
+         lambda e: (f"P{e['screenfem']['degree']} {e['screenfem']['seconds']:7.2f} s less "
+                    f"{e['screenfem']['parts']['diagnostics']:.2f} s diagnostics")
+         if e.get("screenfem") else "not reached", lambda e: "")
     print("both codes restricted to p <= 4:")
-    for res in results:
-        for t, e in res["time_to"].items():
-            r4 = f"{e['ratio_p_le_4']:.2f}" if e.get("ratio_p_le_4") else "-"
-            ng4 = cell(e.get("ngsolve_p_le_4")) if "ngsolve_p_le_4" in e else "not run"
-            print(f"{res['scene']:<6} {t:>6} | {cell(e.get('screenfem_p_le_4')):<44} | {ng4:<42} | {r4}")
+    rows("ratio_p_le_4", lambda e: cell(e.get("screenfem_p_le_4")),
+         lambda e: cell(e.get("ngsolve_p_le_4")) if "ngsolve_p_le_4" in e else "not run")
 
 
 def main(argv=None):

@@ -63,18 +63,21 @@ def _operators(geometry, spec: MeshSpec, degree: int):
     return assemble_operators(mesh, degree)
 
 
+def dirichlet_dofs(basis) -> np.ndarray:
+    """Scalar DOFs on the inner and outer boundaries (both components are fixed there)."""
+    return np.concatenate([basis.get_dofs(b).all() for b in ("inner", "outer")])
+
+
 @functools.lru_cache(maxsize=4)
 def _reduced(geometry, spec: MeshSpec, degree: int):
     ops = _operators(geometry, spec, degree)
-    fixed = np.concatenate([ops.basis.get_dofs(b).all() for b in ("inner", "outer")])
-    return reduce_dirichlet(ops, fixed)
+    return reduce_dirichlet(ops, dirichlet_dofs(ops.basis))
 
 
 @functools.lru_cache(maxsize=4)
 def _condensation(geometry, spec: MeshSpec, degree: int):
     ops = _operators(geometry, spec, degree)
-    fixed = np.concatenate([ops.basis.get_dofs(b).all() for b in ("inner", "outer")])
-    return condense(ops, fixed)
+    return condense(ops, dirichlet_dofs(ops.basis))
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -161,7 +164,7 @@ def _general_system(geometry, spec, degree, ops, lam, mu, mu_field, mu_odd, mixe
         K = sp.bmat([[K - lam * ops.B, mops.G.T], [mops.G, -mops.C / lam]], format="csr")
         M = sp.block_diag([ops.M, sp.csr_matrix((np_, np_))], format="csr")
         F = np.concatenate([F, np.zeros(np_)])
-    fixed = np.concatenate([ops.basis.get_dofs(b).all() for b in ("inner", "outer")])
+    fixed = dirichlet_dofs(ops.basis)
     free = np.setdiff1d(np.arange(len(F)), np.concatenate([fixed, fixed + n]))
     Kf = K[free]  # row slice once: it is ~15 % of a P6 solve
     Kii = Kf[:, free]

@@ -69,7 +69,7 @@ def spectrum(geometry, *, lam: float, near: float, k: int = 6, degree: int = 2, 
 
     ops = solve_mod._operators(geometry, MeshSpec(h, grading), degree)
     n = ops.n
-    fixed = np.concatenate([ops.basis.get_dofs(b).all() for b in ("inner", "outer")])
+    fixed = solve_mod.dirichlet_dofs(ops.basis)
     fixed = np.unique(np.concatenate([fixed, fixed + n]))
     free = np.setdiff1d(np.arange(2 * n), fixed)
     K0 = ops.stiffness(lam, 0.0)[free][:, free]

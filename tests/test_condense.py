@@ -52,7 +52,7 @@ def test_a_near_singular_interior_block_falls_back_to_the_uncondensed_system(mon
 
 def test_condensed_shift_invert_equals_the_sparse_inverse():
     ops = solve_mod._operators(GEOMETRY, solve_mod.MeshSpec(0.3), 5)
-    fixed = np.concatenate([ops.basis.get_dofs(b).all() for b in ("inner", "outer")])
+    fixed = solve_mod.dirichlet_dofs(ops.basis)
     c = condense(ops, fixed)
     assert c.ns == 15 and c.n_skel + ops.basis.nelems * 6 == ops.n
     csys = c.system(LAM, MU * ops.local[3])

@@ -8,6 +8,7 @@ import screenfem as sf
 from screenfem._reduced import reduce_dirichlet, symmetric_apply
 from screenfem.forms import _pattern, assemble_operators
 from screenfem.meshing import mesh_geometry
+from screenfem.solve import dirichlet_dofs
 
 
 def _pattern_by_unique(element_dofs, n):
@@ -36,7 +37,7 @@ def test_pattern_equals_the_unique_keys_reference(ops):
 
 
 def _fixed_and_free(ops):
-    fixed = np.concatenate([ops.basis.get_dofs(b).all() for b in ("inner", "outer")])
+    fixed = dirichlet_dofs(ops.basis)
     allfixed = np.unique(np.concatenate([fixed, fixed + ops.n]))
     return fixed, np.setdiff1d(np.arange(2 * ops.n), allfixed)
 

@@ -285,6 +285,15 @@ def rsa_place(cand, rad, placed, n_placed, wall_kind, wall_geom, segs, grid, hea
 
 
 @njit(cache=True)
+def _owner(bounds, t, j):
+    """The chunk after ``t`` whose rows hold disk ``j`` (j ≥ bounds[t + 1])."""
+    u = t + 1
+    while bounds[u + 1] <= j:
+        u += 1
+    return u
+
+
+@njit(cache=True)
 def make_chunks(nb_start, nb_j, wc_idx, wc_n, bounds, cross_start, cross, wc_bounds):
     """Split the disks into T = len(bounds) − 1 contiguous chunks for the threaded force loop.
 
@@ -314,10 +323,7 @@ def make_chunks(nb_start, nb_j, wc_idx, wc_n, bounds, cross_start, cross, wc_bou
         for k in range(nb_start[bounds[t]], nb_start[end]):
             j = nb_j[k]
             if j >= end:
-                u = t + 1
-                while bounds[u + 1] <= j:
-                    u += 1
-                cross_start[u + 1] += 1
+                cross_start[_owner(bounds, t, j) + 1] += 1
     for t in range(nt):
         cross_start[t + 1] += cross_start[t]
     fill = cross_start[:nt].copy()
@@ -326,9 +332,7 @@ def make_chunks(nb_start, nb_j, wc_idx, wc_n, bounds, cross_start, cross, wc_bou
         for k in range(nb_start[bounds[t]], nb_start[end]):
             j = nb_j[k]
             if j >= end:
-                u = t + 1
-                while bounds[u + 1] <= j:
-                    u += 1
+                u = _owner(bounds, t, j)
                 cross[fill[u]] = k
                 fill[u] += 1
     c = 0
