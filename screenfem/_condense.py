@@ -104,10 +104,10 @@ class Condensation:
             """[[K_xx, K_xy], [K_yx, K_yy]] of elements e, local rows a, columns b."""
             na, nc = len(range(nb)[a]), len(range(nb)[b])
             out = np.empty((e.stop - e.start, 2 * na, 2 * nc))
-            for r, cx, cy in ((0, 1 + lam, 1.0), (1, 1.0, 1 + lam)):
+            for r, (D1, D2) in enumerate(((Dxx, Dyy), (Dyy, Dxx))):  # (1+λ)D1 + D2 − W
                 block = out[:, r * na:(r + 1) * na, r * nc:(r + 1) * nc]
-                np.multiply(Dxx[e, a, b], cx, out=block)
-                block += cy * Dyy[e, a, b]
+                np.multiply(D1[e, a, b], 1 + lam, out=block)
+                block += D2[e, a, b]
                 block -= mass_local[e, a, b]
             np.multiply(Dxy[e, a, b], lam, out=out[:, :na, nc:])
             np.multiply(Dxy[e, b, a].transpose(0, 2, 1), lam, out=out[:, na:, :nc])
@@ -193,12 +193,12 @@ class CondensedSolver:
     """K⁻¹ on whole fields (zero Dirichlet data) through a factorised condensed system:
     what the resonance estimate's inverse iteration needs."""
 
-    def __init__(self, system: CondensedSystem, lu, fixed_mask: np.ndarray):
-        self.system, self.lu, self.fixed = system, lu, fixed_mask
+    def __init__(self, system: CondensedSystem, lu):
+        self.system, self.lu = system, lu
 
     def solve(self, b: np.ndarray) -> np.ndarray:
-        """K⁻¹b for b of shape (2N, k) (its fixed rows are ignored; zero in the result)."""
-        b = np.where(self.fixed[:, None], 0.0, b)
+        """K⁻¹b for b of shape (2N, k); its fixed rows are never read (rhs and expand
+        touch only free skeleton and interior rows) and are zero in the result."""
         x = self.lu.solve(self.system.rhs(b, None))
         return self.system.expand(x.reshape(-1, b.shape[1]), b, np.zeros_like(b))
 

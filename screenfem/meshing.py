@@ -34,7 +34,7 @@ from .geometry import Annulus, EllipticAnnulus, OutlineDomain, PerturbedAnnulus
 __all__ = ["MeshSpec", "mesh_cache_dir", "mesh_geometry"]
 
 #: Bump when the meshing recipe changes, so stale cache files are never reused.
-_RECIPE_VERSION = 1
+_RECIPE_VERSION = 2  # 2: binary .msh (exact coordinates)
 
 
 @dataclass(frozen=True)
@@ -181,7 +181,7 @@ def _outer_size(geometry) -> float:
     return float(getattr(geometry, "outer_size", getattr(geometry, "r_out", 1.0)))
 
 
-def _generate(geometry, spec: MeshSpec, path: Path) -> None:
+def _generate(geometry, spec: MeshSpec, path: Path):
     gmsh = _import_gmsh()
     # interruptible=False: gmsh must not install its own SIGINT handler in a library.
     gmsh.initialize(readConfigFiles=False, interruptible=False)
@@ -210,6 +210,7 @@ def _generate(geometry, spec: MeshSpec, path: Path) -> None:
         gmsh.option.setNumber("Mesh.ElementOrder", 2)
         gmsh.option.setNumber("Mesh.SecondOrderLinear", 0)  # edge nodes on the true curve
         gmsh.option.setNumber("Mesh.MshFileVersion", 4.1)
+        gmsh.option.setNumber("Mesh.Binary", 1)  # exact coordinates: a cached mesh equals a fresh one
         gmsh.model.mesh.generate(2)
         path.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(suffix=".msh", dir=path.parent)
@@ -220,8 +221,28 @@ def _generate(geometry, spec: MeshSpec, path: Path) -> None:
         finally:
             if os.path.exists(tmp):
                 os.unlink(tmp)
+        return _arrays_from_gmsh(gmsh)
     finally:
         gmsh.finalize()
+
+
+def _arrays_from_gmsh(gmsh):
+    """Node coordinates (n, 2), 6-node triangles (m, 6) and the 3-node boundary lines
+    of "inner" and "outer", as row numbers of the coordinates, from the gmsh model
+    (what :func:`_read` gets from the file, without writing and parsing it: 7 ms of
+    a 30 ms P6 mesh at 2.7e4 DOFs, measured)."""
+    tags, coords, _ = gmsh.model.mesh.getNodes()
+    row = np.zeros(int(tags.max()) + 1, dtype=np.int64)
+    row[tags.astype(np.int64)] = np.arange(len(tags))
+    _, tri = gmsh.model.mesh.getElementsByType(9)  # 6-node triangles
+    lines = {}
+    for dim, group in gmsh.model.getPhysicalGroups(1):
+        name = gmsh.model.getPhysicalName(dim, group)
+        nodes = [gmsh.model.mesh.getElementsByType(8, tag=int(e))[1]  # 3-node lines
+                 for e in gmsh.model.getEntitiesForPhysicalGroup(dim, group)]
+        lines[name] = row[np.concatenate(nodes).astype(np.int64)].reshape(-1, 3)
+    points = coords.reshape(-1, 3)[:, :2]
+    return points, row[tri.astype(np.int64)].reshape(-1, 6), lines
 
 
 def _cache_path(geometry, spec: MeshSpec) -> Path:
@@ -239,24 +260,35 @@ def _edge_keys(a, b, n):
 
 
 def _read(path: Path):
-    """Read a gmsh order-2 ``.msh`` into a ``MeshTri2`` with named boundaries.
+    """Read a gmsh order-2 ``.msh`` into a ``MeshTri2`` with named boundaries
+    (see :func:`_build`)."""
+    import meshio
+
+    with contextlib.redirect_stdout(io.StringIO()):  # meshio prints a stray newline for .msh 4.1
+        m = meshio.read(path)
+    tri6 = np.concatenate([c.data for c in m.cells if c.type == "triangle6"])
+    lines = {name: np.concatenate([m.cells[i].data[idx] for i, idx in enumerate(m.cell_sets[name])
+                                   if len(idx) and m.cells[i].type == "line3"])
+             for name in ("inner", "outer")}
+    return _build(m.points[:, :2], tri6, lines, path)
+
+
+def _build(points, tri6, lines, source):
+    """A ``MeshTri2`` with boundaries "inner" and "outer" from gmsh's 6-node triangles.
 
     The mesh is built from the straight-sided triangulation with *sorted*
     element connectivity (so that the edge DOFs of P3/P4 have one orientation
     per edge: ``MeshTri2`` read directly from meshio keeps gmsh's order, which
     silently breaks P3/P4), then each edge node is moved to gmsh's node on the
-    true curve.
+    true curve. ``points`` (n, 2); ``tri6`` (m, 6) and ``lines[name]`` (k, 3)
+    index them; ``source`` names the mesh in errors.
     """
-    import meshio
     import skfem
 
-    with contextlib.redirect_stdout(io.StringIO()):  # meshio prints a stray newline for .msh 4.1
-        m = meshio.read(path)
-    tri6 = np.concatenate([c.data for c in m.cells if c.type == "triangle6"])
     corner_ids, t = np.unique(tri6[:, :3], return_inverse=True)
     t = t.reshape(-1, 3)
     nv = len(corner_ids)
-    m1 = skfem.MeshTri1(np.ascontiguousarray(m.points[corner_ids, :2].T), np.ascontiguousarray(t.T))
+    m1 = skfem.MeshTri1(np.ascontiguousarray(points[corner_ids].T), np.ascontiguousarray(t.T))
     m2 = skfem.MeshTri2.from_mesh(m1)
     # gmsh's mid-node of edge (v_i, v_j), keyed by the sorted vertex pair.
     keys = np.concatenate([_edge_keys(t[:, i], t[:, j], nv) for i, j in ((0, 1), (1, 2), (2, 0))])
@@ -265,21 +297,17 @@ def _read(path: Path):
     fkeys = _edge_keys(m2.facets[0], m2.facets[1], nv)
     pos = np.searchsorted(keys[order], fkeys)
     if not np.array_equal(keys[order][pos], fkeys):
-        raise RuntimeError(f"{path}: edges of the quadratic mesh do not match its triangulation")
+        raise RuntimeError(f"{source}: edges of the quadratic mesh do not match its triangulation")
     doflocs = m2.doflocs.copy()
-    doflocs[:, nv:] = m.points[mids[order][pos], :2].T
+    doflocs[:, nv:] = points[mids[order][pos]].T
     boundaries = {}
     for name in ("inner", "outer"):
-        lines = np.concatenate(
-            [m.cells[i].data[idx] for i, idx in enumerate(m.cell_sets[name])
-             if len(idx) and m.cells[i].type == "line3"]
-        )
-        a, b = (np.searchsorted(corner_ids, lines[:, k]) for k in (0, 1))
+        a, b = (np.searchsorted(corner_ids, lines[name][:, k]) for k in (0, 1))
         lk = np.sort(_edge_keys(a, b, nv))
         boundaries[name] = np.nonzero(np.isin(fkeys, lk))[0]
     nb = sum(len(v) for v in boundaries.values())
     if nb != len(m2.boundary_facets()):
-        raise RuntimeError(f"{path}: boundary facets not all in 'inner' or 'outer'")
+        raise RuntimeError(f"{source}: boundary facets not all in 'inner' or 'outer'")
     return dataclasses.replace(m2, doflocs=doflocs).with_boundaries(boundaries)
 
 
@@ -379,7 +407,8 @@ def _mesh_cached(geometry, spec: MeshSpec, use_disk: bool):
     if not (use_disk and path.exists()):
         if not use_disk:
             path = Path(tempfile.mkdtemp()) / path.name
-        _generate(geometry, spec, path)
+        points, tri6, lines = _generate(geometry, spec, path)
+        return _build(points, tri6, lines, path)
     return _read(path)
 
 

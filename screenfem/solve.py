@@ -89,7 +89,9 @@ class _System:
     ``size``, zero on the free DOFs); ``apply`` multiplies unknowns by the matrix;
     ``expand(x, u)`` is the whole field. For the resonance estimate,
     ``shift_invert(lu)`` has ``solve`` = (K − μM)⁻¹ on vectors of ``eigen_size``
-    rows and ``mass_apply`` multiplies them by M.
+    rows and ``mass_apply`` multiplies them by M; ``eigen_fixed`` (a boolean mask
+    or None) marks the rows that are Dirichlet DOFs, which ``solve`` ignores and
+    returns as zero.
     """
 
     matrix: object
@@ -102,6 +104,7 @@ class _System:
     shift_invert: object
     mass_apply: object
     eigen_size: int
+    eigen_fixed: object = None
 
 
 def _fill(free, x, u):
@@ -133,17 +136,13 @@ def _condensed_system(condensation, lam, mass_local, F):
     fixed[condensation.vector_free] = False
     fixed[condensation.interior_dofs.ravel()] = False
 
-    def mass_apply(Y):
-        Y = np.where(fixed[:, None], 0.0, Y)
-        return np.where(fixed[:, None], 0.0, ops.mass_apply(Y))
-
     return _System(
         U, True, 2 * U.nnz - U.shape[0], len(F),
         rhs=lambda u: csys.rhs(F[:, None], u[:, None])[:, 0],
         apply=lambda x: symmetric_apply(U, x, diagonal),
         expand=lambda x, u: csys.expand(x[:, None], F[:, None], u[:, None])[:, 0],
-        shift_invert=lambda lu: CondensedSolver(csys, lu, fixed), mass_apply=mass_apply,
-        eigen_size=len(F))
+        shift_invert=lambda lu: CondensedSolver(csys, lu), mass_apply=ops.mass_apply,
+        eigen_size=len(F), eigen_fixed=fixed)
 
 
 def _general_system(geometry, spec, degree, ops, lam, mu, mu_field, mu_odd, mixed, F) -> _System:
@@ -208,47 +207,113 @@ def _boundary_values(basis, name, g):
     return dofs, val
 
 
-def _nearest_eigenvalue(lu, m_apply, mu, size, block=4, max_iters=8, rtol=1e-2, seed=0):
-    """Block inverse iteration + Rayleigh–Ritz: eigenvalue of (A+λB, M) nearest μ.
+def _m_orthonormal(W, MW):
+    """W R⁻¹ and (MW) R⁻¹ for WᵀMW = RᵀR (Cholesky), and R; None if W is rank-deficient."""
+    from scipy.linalg import LinAlgError, cholesky
 
-    ``lu`` factorises the shifted matrix K − μM, and ``m_apply`` multiplies
-    blocks of ``size`` rows by the mass matrix. The block holds two pairs: the
-    non-radial eigenvalues are double, and with a block of two, μ between two
-    pairs gave a Ritz value mixing both (154.45 reported for μ = 154.2, between
-    151.73 and 156.79: amplification 620 instead of 61). Iterates until the
-    nearest Ritz value is within ``rtol`` × |μ − μ_n| of its limit: either its
-    last change is below that, or, once the changes shrink by a factor q ≤ 1/2
-    per step, the remaining error of a linearly convergent sequence,
-    change · q/(1 − q), is (Ritz values converge faster still: this saves a step
-    with a margin).
+    gram = W.T @ MW
+    try:
+        R = cholesky(0.5 * (gram + gram.T))
+    except LinAlgError:
+        return None
+    if not np.all(np.abs(np.diag(R)) > 1e-12 * np.sqrt(np.abs(np.diag(gram)).max())):
+        return None
+    Rinv = np.linalg.inv(R)  # 4 × 4: a product with it is cheaper than triangular solves
+    return W @ Rinv, MW @ Rinv, R
 
-    Each step costs one block solve and one mass product: with Z = (K − μM)⁻¹MY
-    = QR, the projected shifted matrix is Qᵀ(K − μM)Q = QᵀMY R⁻¹, so K itself is
-    never applied.
+
+class _Blocks:
+    """Column blocks of V and MV kept side by side in arrays that grow by doubling
+    (one product with all of V instead of one per block)."""
+
+    def __init__(self, V, MV, capacity):
+        self.V, self.MV = (np.empty((len(A), capacity), order="F") for A in (V, MV))
+        self.V[:, :V.shape[1]], self.MV[:, :V.shape[1]] = V, MV
+        self.k = V.shape[1]
+
+    def append(self, V, MV):
+        k, b = self.k, V.shape[1]
+        if k + b > self.V.shape[1]:
+            self.V, self.MV = (np.asfortranarray(np.hstack([A, np.empty_like(A)]))
+                               for A in (self.V, self.MV))
+        self.V[:, k:k + b], self.MV[:, k:k + b] = V, MV
+        self.k = k + b
+
+
+def _nearest_eigenvalue(lu, m_apply, mu, size, fixed=None, block=4, max_iters=10, rtol=0.1,
+                        seed=0):
+    """Block shift-invert Lanczos: the eigenvalue of (A+λB, M) nearest μ, with a bound.
+
+    ``lu`` factorises the shifted matrix K − μM (its ``solve`` ignores the rows
+    ``fixed``), and ``m_apply`` multiplies blocks of ``size`` rows by the mass
+    matrix. Returns the estimate and whether its error bound met ``rtol``.
+
+    T = (K − μM)⁻¹M is self-adjoint in the M inner product, and its eigenvalues
+    ν = 1/(μ_n − μ) largest in modulus belong to the μ_n nearest μ. From a random
+    block, M-orthonormal blocks V₁ … V_j span the Krylov space (full
+    reorthogonalisation, a second pass when a column keeps less than half its
+    squared norm); the projection VᵀMTV gives Ritz values, and the next block's
+    Cholesky factor B gives each Ritz pair's residual ‖Tx − νx‖_M = ‖B y_last‖
+    without another solve. A Ritz value is within min(‖r‖, ‖r‖²/gap) of an
+    eigenvalue of T (the two members of a double eigenvalue counted together,
+    the gap taken to the other Ritz values); iteration stops when that is below
+    ``rtol`` |ν|: the distance |μ − μ_n|, hence the amplification, is then known
+    to ``rtol`` (10 %; the estimates were 1e-3 off or better in ten of eleven
+    test scenes, 2.4 % in one). Each step costs one block solve and one mass
+    product; K itself is never applied.
+
+    The block holds two pairs: the non-radial eigenvalues are double, and with a
+    block of two, μ between two pairs gave a Ritz value mixing both (154.45
+    reported for μ = 154.2, between 151.73 and 156.79). This replaced block
+    inverse iteration stopped on the change of its Ritz value, a guess that
+    stopped 9 % off on the ring at μ = 100 (after its eight steps) and 0.6 % off
+    at μ = 30; over eleven scenes it needed 51 block solves, this 33.
     """
-    from scipy.linalg import solve_triangular
-
     rng = np.random.default_rng(seed)  # fixed seed: reproducible diagnostics
-    Y = rng.standard_normal((size, block))
-    MY = m_apply(Y)
-    prev = last_change = math.nan
-    for it in range(max_iters):
-        Q, R = np.linalg.qr(lu.solve(MY))
-        MQ = m_apply(Q)
-        if it > 0:
-            Kr = solve_triangular(R, (Q.T @ MY).T, trans="T").T  # (QᵀMY) R⁻¹
-            Mr = Q.T @ MQ
-            nu = np.linalg.eigvals(np.linalg.solve(Mr, 0.5 * (Kr + Kr.T))).real
-            near = mu + nu[np.argmin(np.abs(nu))]
-            # 1 % of the distance |μ − μ_n|: the amplification to 1 %, cheap far away
-            goal = max(rtol * abs(near - mu), 1e-12 * abs(near))
-            change = abs(near - prev)
-            q = change / last_change
-            if change <= goal or (q <= 0.5 and change * q / (1.0 - q) <= goal):
+    X = rng.standard_normal((size, block))
+    if fixed is not None:
+        X[fixed] = 0.0
+    V, MV, _ = _m_orthonormal(X, m_apply(X))
+    basis = _Blocks(V, MV, 5 * block)  # room for five blocks: most estimates need four
+    T = np.zeros((0, 0))
+    near, converged = math.nan, False
+    for _ in range(max_iters):
+        k = basis.k
+        Vk, MVk = basis.V[:, :k], basis.MV[:, :k]
+        W = lu.solve(MVk[:, k - block:])  # T V_j
+        MW = m_apply(W)
+        col = Vk.T @ MW  # Vᵀ M T V_j: the new columns of the projection
+        T_new = np.empty((k, k))
+        T_new[:k - block, :k - block] = T
+        T_new[:, k - block:] = col
+        T_new[k - block:, :k - block] = col[:k - block].T
+        T_new[k - block:, k - block:] = 0.5 * (col[k - block:] + col[k - block:].T)
+        T = T_new
+        before = np.einsum("ij,ij->j", W, MW)
+        for _pass in range(2):
+            W -= Vk @ col
+            MW -= MVk @ col
+            after = np.einsum("ij,ij->j", W, MW)
+            if np.all(after > 0.5 * before):
                 break
-            prev, last_change = near, change
-        MY = MQ
-    return near
+            col, before = Vk.T @ MW, after
+        nxt = _m_orthonormal(W, MW)
+        nu, Y = np.linalg.eigh(T)
+        i = int(np.argmax(np.abs(nu)))
+        near = mu + 1.0 / nu[i]
+        if nxt is None:  # the Krylov space is invariant: its Ritz values are eigenvalues
+            converged = True
+            break
+        res = np.linalg.norm(nxt[2] @ Y[-block:], axis=0)
+        cluster = np.abs(nu - nu[i]) <= 1e-3 * abs(nu[i])
+        r2 = float(np.sum(res[cluster] ** 2))
+        gap = np.abs(nu[~cluster] - nu[i])
+        bound = min(math.sqrt(r2), r2 / gap.min()) if gap.size else math.sqrt(r2)
+        if bound <= rtol * abs(nu[i]):
+            converged = True
+            break
+        basis.append(nxt[0], nxt[1])
+    return near, converged
 
 
 def _weyl_spacing(area: float, lam: float) -> float:
@@ -425,8 +490,14 @@ def _solve_fixed(geometry, spec, degree, *, lam, mu, mu_odd, d0, body_force, inn
     mu_n, amp = math.nan, 1.0
     # The eigenvalue estimate needs the symmetric pencil (A + λB, M): constant μ, no odd part.
     if check_resonance and mu > 0 and mu_odd == 0.0:
-        mu_n = float(_nearest_eigenvalue(system.shift_invert(lu), system.mass_apply, mu,
-                                         system.eigen_size))
+        mu_n, converged = _nearest_eigenvalue(system.shift_invert(lu), system.mass_apply, mu,
+                                              system.eigen_size, system.eigen_fixed)
+        mu_n = float(mu_n)
+        if not converged:
+            warnings.warn(
+                f"the estimate of the eigenvalue nearest to mu = {mu!r} did not converge "
+                f"(last value {mu_n!r}): the reported amplification may be off by more than 10 %",
+                RuntimeWarning, stacklevel=3)
         amp = _check_amplification(mu, mu_n, _weyl_spacing(ops.area, lam))
     t_diag = time.perf_counter() - t0
 

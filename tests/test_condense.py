@@ -38,8 +38,19 @@ def test_condensed_solution_equals_the_uncondensed_one(monkeypatch, degree, mu):
     b = _solve(monkeypatch, False, degree, mu=mu)
     assert a.nnz < 0.7 * b.nnz  # the skeleton system is the smaller one
     np.testing.assert_allclose(a.dofs, b.dofs, rtol=0, atol=1e-11 * np.abs(b.dofs).max())
-    if not callable(mu) and mu > 0:
-        assert a.nearest_eigenvalue == pytest.approx(b.nearest_eigenvalue, rel=1e-6)
+    if not callable(mu) and mu > 0:  # both resonance estimates meet their 10 % bound
+        mu_n = _nearest_discrete_eigenvalue(degree, mu)
+        for sol in (a, b):
+            assert abs(sol.nearest_eigenvalue - mu_n) <= 0.1 * abs(mu - mu_n)
+
+
+def _nearest_discrete_eigenvalue(degree, mu):
+    ops = solve_mod._operators(GEOMETRY, solve_mod.MeshSpec(0.25), degree)
+    fixed = solve_mod.dirichlet_dofs(ops.basis)
+    free = np.setdiff1d(np.arange(2 * ops.n), np.concatenate([fixed, fixed + ops.n]))
+    K0 = ops.stiffness(LAM, 0.0)[free][:, free]
+    vals = spla.eigsh(K0, k=4, M=ops.M[free][:, free], sigma=mu, return_eigenvectors=False)
+    return float(vals[np.argmin(np.abs(vals - mu))])
 
 
 def test_a_near_singular_interior_block_falls_back_to_the_uncondensed_system(monkeypatch):
@@ -58,8 +69,8 @@ def test_condensed_shift_invert_equals_the_sparse_inverse():
     csys = c.system(LAM, MU * ops.local[3])
     mask = np.zeros(2 * ops.n, dtype=bool)
     mask[np.concatenate([fixed, fixed + ops.n])] = True
-    solver = CondensedSolver(csys, factorize(csys.U, upper=True), mask)
-    B = np.random.default_rng(0).standard_normal((2 * ops.n, 3))
+    solver = CondensedSolver(csys, factorize(csys.U, upper=True))
+    B = np.random.default_rng(0).standard_normal((2 * ops.n, 3))  # fixed rows too: never read
     Z = solver.solve(B)
     free = ~mask
     K = ops.stiffness(LAM, MU)[free][:, free].tocsc()

@@ -45,7 +45,11 @@ def test_cache_reuses_file(tmp_path, monkeypatch):
     _mesh_order.cache_clear()
     m2 = mesh_geometry(geom, 0.3)
     assert files[0].stat().st_mtime_ns == stamp
+    # the fresh mesh comes from gmsh's API, the cached one from the file: bit-equal
     np.testing.assert_array_equal(m1.doflocs, m2.doflocs)
+    np.testing.assert_array_equal(m1.t, m2.t)
+    for name in ("inner", "outer"):
+        np.testing.assert_array_equal(m1.boundaries[name], m2.boundaries[name])
     assert not list(tmp_path.glob("*.tmp*"))
 
 

@@ -74,5 +74,29 @@ def test_solve_reports_the_nearest_eigenvalue_between_two_double_ones(mu):
     eig = sf.spectrum(geom, lam=LAM, near=mu, k=6, degree=3, h=0.1).eigenvalues
     nearest = eig[np.argmin(np.abs(eig - mu))]
     sol = sf.solve(geom, lam=LAM, mu=mu, degree=3, h=0.1)
-    assert sol.nearest_eigenvalue == pytest.approx(nearest, rel=1e-5)
-    assert sol.amplification == pytest.approx(nearest / abs(nearest - mu), rel=1e-3)
+    # the estimate's bound: the distance to 10 % (a mixture of both pairs, 154.45
+    # for μ = 154.2, misses by a whole distance)
+    assert abs(sol.nearest_eigenvalue - nearest) <= 0.1 * abs(mu - nearest)
+    assert sol.amplification == pytest.approx(nearest / abs(nearest - mu), rel=0.12)
+
+
+@pytest.mark.parametrize(("mu", "degree", "h"), [(30.0, 3, 0.2), (100.0, 4, 0.1), (300.0, 4, 0.1),
+                                                 (MU, 2, 0.2)])
+def test_resonance_estimate_meets_its_bound(mu, degree, h):
+    # block inverse iteration, stopped on the change of its Ritz value, was 9 % off
+    # at μ = 100 and 0.6 % at μ = 30 here; the Lanczos bound holds the distance to 10 %
+    eig = sf.spectrum(RING, lam=LAM, near=mu, k=8, degree=degree, h=h).eigenvalues
+    nearest = eig[np.argmin(np.abs(eig - mu))]
+    sol = sf.solve(RING, lam=LAM, mu=mu, degree=degree, h=h)
+    assert abs(sol.nearest_eigenvalue - nearest) <= 0.1 * abs(mu - nearest)
+
+
+def test_an_unconverged_resonance_estimate_warns(monkeypatch):
+    import functools
+    import importlib
+
+    solve_mod = importlib.import_module("screenfem.solve")
+    one_step = functools.partial(solve_mod._nearest_eigenvalue, max_iters=1)
+    monkeypatch.setattr(solve_mod, "_nearest_eigenvalue", one_step)
+    with pytest.warns(RuntimeWarning, match="did not converge"):
+        sf.solve(RING, lam=LAM, mu=MU, degree=2, h=0.2)
