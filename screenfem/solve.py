@@ -240,6 +240,11 @@ class _Blocks:
         self.k = k + b
 
 
+def _cluster_residual(nu, res, e) -> float:
+    """Joint residual of the Ritz pairs within 1e-3 of ``nu[e]`` (both of a double eigenvalue)."""
+    return float(np.linalg.norm(res[np.abs(nu - nu[e]) <= 1e-3 * abs(nu[e])]))
+
+
 def _nearest_eigenvalue(lu, m_apply, mu, size, fixed=None, block=4, max_iters=10, rtol=0.1,
                         seed=0):
     """Block shift-invert Lanczos: the eigenvalue of (A+λB, M) nearest μ, with a bound.
@@ -254,20 +259,25 @@ def _nearest_eigenvalue(lu, m_apply, mu, size, fixed=None, block=4, max_iters=10
     reorthogonalisation, a second pass when a column keeps less than half its
     squared norm); the projection VᵀMTV gives Ritz values, and the next block's
     Cholesky factor B gives each Ritz pair's residual ‖Tx − νx‖_M = ‖B y_last‖
-    without another solve. A Ritz value is within min(‖r‖, ‖r‖²/gap) of an
-    eigenvalue of T (the two members of a double eigenvalue counted together,
-    the gap taken to the other Ritz values); iteration stops when that is below
-    ``rtol`` |ν|: the distance |μ − μ_n|, hence the amplification, is then known
-    to ``rtol`` (10 %; the estimates were 1e-3 off or better in ten of eleven
-    test scenes, 2.4 % in one). Each step costs one block solve and one mass
+    without another solve. An eigenvalue of T lies within that residual of the
+    Ritz value (Krylov–Bogoliubov; the two Ritz pairs of a double eigenvalue
+    counted together). Iteration stops when the Ritz value of largest modulus,
+    and the extreme one on μ's other side unless it is clearly farther, are
+    within ``rtol`` |ν|: the distance |μ − μ_n|, hence the amplification, is
+    then known to ``rtol`` (10 %). Each step costs one block solve and one mass
     product; K itself is never applied.
 
-    The block holds two pairs: the non-radial eigenvalues are double, and with a
-    block of two, μ between two pairs gave a Ritz value mixing both (154.45
-    reported for μ = 154.2, between 151.73 and 156.79). This replaced block
-    inverse iteration stopped on the change of its Ritz value, a guess that
-    stopped 9 % off on the ring at μ = 100 (after its eight steps) and 0.6 % off
-    at μ = 30; over eleven scenes it needed 51 block solves, this 33.
+    The block holds two pairs: the non-radial eigenvalues are double. Over 82
+    values of μ from 15 to 600 on the ring and a perturbed container (P3), against
+    scipy's eigsh: block 4 met the bound every time (worst 1.0e-2 of the
+    distance) in 244 block solves; block 2 took 277 (worst 5e-2), block 1 319
+    and stopped 74 % off once. The sharper bound ‖r‖²/gap, with the gap taken
+    from the Ritz values, saved 10 % of the solves but was off by up to 8e-2
+    with block 4 and by twice the distance with blocks 1 and 2: not used.
+    The block inverse iteration this replaced (stopped on the change of its
+    Ritz value: a guess) took 347 block solves for the same 82 values and ended
+    on a wrong eigenvalue 5 times, once 0.04 from μ = 345 instead of 4.6: a
+    false resonance warning.
     """
     rng = np.random.default_rng(seed)  # fixed seed: reproducible diagnostics
     X = rng.standard_normal((size, block))
@@ -299,17 +309,19 @@ def _nearest_eigenvalue(lu, m_apply, mu, size, fixed=None, block=4, max_iters=10
             col, before = Vk.T @ MW, after
         nxt = _m_orthonormal(W, MW)
         nu, Y = np.linalg.eigh(T)
-        i = int(np.argmax(np.abs(nu)))
+        i = int(np.argmax(np.abs(nu)))  # an end of the Ritz spectrum
         near = mu + 1.0 / nu[i]
         if nxt is None:  # the Krylov space is invariant: its Ritz values are eigenvalues
             converged = True
             break
         res = np.linalg.norm(nxt[2] @ Y[-block:], axis=0)
-        cluster = np.abs(nu - nu[i]) <= 1e-3 * abs(nu[i])
-        r2 = float(np.sum(res[cluster] ** 2))
-        gap = np.abs(nu[~cluster] - nu[i])
-        bound = min(math.sqrt(r2), r2 / gap.min()) if gap.size else math.sqrt(r2)
-        if bound <= rtol * abs(nu[i]):
+
+        # the other end (the nearest eigenvalue on μ's other side) must be settled too:
+        # converged itself, or known to stay below the chosen one
+        o = len(nu) - 1 if i == 0 else 0
+        b_o = _cluster_residual(nu, res, o) if nu[o] * nu[i] < 0 else 0.0
+        if _cluster_residual(nu, res, i) <= rtol * abs(nu[i]) and (b_o <= rtol * abs(nu[o])
+                                               or abs(nu[o]) + b_o < (1 - rtol) * abs(nu[i])):
             converged = True
             break
         basis.append(nxt[0], nxt[1])

@@ -80,14 +80,20 @@ def test_solve_reports_the_nearest_eigenvalue_between_two_double_ones(mu):
     assert sol.amplification == pytest.approx(nearest / abs(nearest - mu), rel=0.12)
 
 
-@pytest.mark.parametrize(("mu", "degree", "h"), [(30.0, 3, 0.2), (100.0, 4, 0.1), (300.0, 4, 0.1),
-                                                 (MU, 2, 0.2)])
-def test_resonance_estimate_meets_its_bound(mu, degree, h):
-    # block inverse iteration, stopped on the change of its Ritz value, was 9 % off
-    # at μ = 100 and 0.6 % at μ = 30 here; the Lanczos bound holds the distance to 10 %
-    eig = sf.spectrum(RING, lam=LAM, near=mu, k=8, degree=degree, h=h).eigenvalues
+# μ = 15·40^(i/40): the values of an 82-point sweep (ring and perturbed, P3, h = 0.15)
+# where the block inverse iteration this estimate replaced ended on a wrong
+# eigenvalue (up to 1.8 distances off; at μ = 345 it reported one 0.04 away
+# instead of 4.6), then two where it stopped short (9 % and 0.6 % off)
+_SWEEP = [(RING, 15 * 40 ** (i / 40), 3, 0.15) for i in (8, 27, 33, 34)] + [
+    (PERTURBED, 15 * 40 ** (12 / 40), 3, 0.15), (RING, 100.0, 4, 0.1), (RING, 30.0, 3, 0.2)]
+
+
+@pytest.mark.parametrize(("geom", "mu", "degree", "h"), _SWEEP)
+def test_resonance_estimate_meets_its_bound(geom, mu, degree, h):
+    # the Lanczos residual bound holds the distance to the nearest eigenvalue to 10 %
+    eig = sf.spectrum(geom, lam=LAM, near=mu, k=8, degree=degree, h=h).eigenvalues
     nearest = eig[np.argmin(np.abs(eig - mu))]
-    sol = sf.solve(RING, lam=LAM, mu=mu, degree=degree, h=h)
+    sol = sf.solve(geom, lam=LAM, mu=mu, degree=degree, h=h)
     assert abs(sol.nearest_eigenvalue - nearest) <= 0.1 * abs(mu - nearest)
 
 
