@@ -222,10 +222,14 @@ def condense(ops, fixed: np.ndarray) -> Condensation:
     # S_e entry (e, a, b) → its block's scalar values ([C_xx | C_xy | C_yy] stacked,
     # C_yx dropped: the lower triangle) → its place in the upper triangle's data
     nnz_s, nnz = len(indices), len(reduced.indices)
-    place = np.full(3 * nnz_s, nnz, dtype=np.int64)
-    place[reduced.source] = np.arange(nnz)
+    # 32-bit places where they fit: the (nelems, 2ns, 2ns) scatter is the largest
+    # array of the condensation (2.2e8 bytes at 1.9e5 DOFs, P6, in 64 bits; 0.29 →
+    # 0.19 s for this function, measured)
+    it = np.int32 if nnz < 2**31 - 1 else np.int64
+    place = np.full(3 * nnz_s, nnz, dtype=it)
+    place[reduced.source] = np.arange(nnz, dtype=it)
     inverse = inverse.reshape(ed.shape[1], ns, ns)
-    scatter = np.empty((ed.shape[1], 2 * ns, 2 * ns), dtype=np.int64)
+    scatter = np.empty((ed.shape[1], 2 * ns, 2 * ns), dtype=it)
     scatter[:, :ns, :ns] = place[inverse]
     scatter[:, :ns, ns:] = place[inverse + nnz_s]
     scatter[:, ns:, :ns] = nnz
