@@ -67,11 +67,15 @@ def _pardiso(K, symmetric: bool, upper: bool):
     A = K if upper else sp.triu(K, format="csr") if symmetric else sp.csr_matrix(K)
     A.sort_indices()
     if symmetric:
-        # own settings; minimum-degree ordering; 1e-8 pivot perturbation. Minimum
-        # degree against METIS, analysis + factorisation at P6, measured here:
-        # 0.052 vs 0.060 s (1.2e4 condensed DOFs), 0.25 vs 0.27 s (4e4), 0.67 vs
-        # 0.70 s (8e4), 1.23 vs 1.35 s (1.9e5 uncondensed), same factor size.
-        for i, v in ((1, 1), (2, 0), (10, 8), (11, 0), (13, 0), (21, 1)):
+        # own settings; minimum-degree ordering; 1e-8 pivot perturbation; 1×1
+        # diagonal pivots. Minimum degree against METIS, analysis + factorisation
+        # at P6, measured here: 0.052 vs 0.060 s (1.2e4 condensed DOFs), 0.25 vs
+        # 0.27 s (4e4), 0.67 vs 0.70 s (8e4), same factor size. 1×1 against
+        # Bunch–Kaufman pivots: 0.57 vs 0.66 s (8e4 condensed, κ̃ = 6.2), 1.20 vs
+        # 1.44 s (1.5e5, κ̃ = 40), 6.7 vs 10.2 s (5.9e5, P4, κ̃ = 100: 12 169
+        # negative pivots), the same residuals (1e-13 to 2e-11) and no perturbed
+        # pivot in any of them; the residual check of every solve stays the guard.
+        for i, v in ((1, 1), (2, 0), (10, 8), (11, 0), (13, 0), (21, 0)):
             solver.set_iparm(i, v)
     solver.factorize(A)
     # iparm(15): peak of the analysis; iparm(16) + iparm(17): factor + solve (KiB)
