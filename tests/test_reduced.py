@@ -36,6 +36,12 @@ def test_pattern_equals_the_unique_keys_reference(ops):
         np.testing.assert_array_equal(a, b)
 
 
+def _keys(A):
+    """Structural entries of a CSR matrix as row·ncols + column, in storage order."""
+    rows = np.repeat(np.arange(A.shape[0], dtype=np.int64), np.diff(A.indptr))
+    return rows * A.shape[1] + A.indices
+
+
 def _fixed_and_free(ops):
     fixed = dirichlet_dofs(ops.basis)
     allfixed = np.unique(np.concatenate([fixed, fixed + ops.n]))
@@ -50,10 +56,12 @@ def test_gathered_matrix_equals_the_sliced_stiffness(ops, lam, mu):
     U = red.matrix(lam, mu * ops.data[3])
     K = ops.stiffness(lam, mu)[free][:, free]
     ref = sp.triu(K, format="csr")
-    ref.sort_indices()
-    np.testing.assert_array_equal(U.indptr, ref.indptr)
-    np.testing.assert_array_equal(U.indices, ref.indices)
-    np.testing.assert_allclose(U.data, ref.data, rtol=1e-13, atol=1e-13 * abs(ref.data).max())
+    # scipy's sums drop entries that cancel to exactly 0.0, the gather keeps them:
+    # ref's pattern lies in U's, and the values agree everywhere
+    assert np.all(np.isin(_keys(ref), _keys(U)))
+    assert np.all(np.diff(_keys(U)) > 0)  # sorted rows, no duplicates (PARDISO's input)
+    diff = (U - ref).tocsr()
+    assert abs(diff).max() <= 1e-13 * abs(ref.data).max()
     # products: the symmetric one, the mass, and K on all DOFs
     Y = np.random.default_rng(0).standard_normal((len(free), 3))
     np.testing.assert_allclose(symmetric_apply(U, Y), K @ Y, atol=1e-11 * abs(K @ Y).max())
