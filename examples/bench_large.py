@@ -65,8 +65,11 @@ def main(argv=None) -> int:
     from screenfem.linsolve import available_backends
 
     rows = []
+    # the condensation (P4 on) is the first stage of the direct solve: asm/solve
+    # compares the assembly with condensation + factorisation + solves
     print(f"{'deg':>3} {'h':>7} {'backend':>8} {'DOFs':>9} {'L2 rel':>9} {'mesh s':>7} "
-          f"{'asm s':>7} {'solve s':>8} {'total s':>8} {'asm/solve':>9} {'peak GiB':>8}")
+          f"{'asm s':>7} {'cond s':>7} {'solve s':>8} {'total s':>8} {'asm/solve':>9} "
+          f"{'peak GiB':>8}")
     for deg, h, backend in cases(args.quick):
         if backend not in available_backends():
             continue
@@ -79,9 +82,11 @@ def main(argv=None) -> int:
             continue
         r = json.loads(run.stdout.strip().splitlines()[-1])
         rows.append(r)
+        solve_s = r["condense_s"] + r["solve_s"]
         print(f"{deg:3d} {h:7g} {backend:>8} {r['ndofs']:9d} {r['l2']:9.2e} {r['mesh_s']:7.2f} "
-              f"{r['assemble_s']:7.2f} {r['solve_s']:8.2f} {r['total_s']:8.2f} "
-              f"{r['assemble_s'] / r['solve_s']:9.2f} {r['peak_rss_gib']:8.2f}", flush=True)
+              f"{r['assemble_s']:7.2f} {r['condense_s']:7.2f} {r['solve_s']:8.2f} "
+              f"{r['total_s']:8.2f} {r['assemble_s'] / solve_s:9.2f} {r['peak_rss_gib']:8.2f}",
+              flush=True)
     big = [r for r in rows if r["ndofs"] >= 1e6]
     summary = {
         "backends": available_backends(),

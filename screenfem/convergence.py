@@ -79,14 +79,16 @@ def work_precision(scene: ConvergenceScene, degrees=(1, 2, 3, 4), hs=(0.2, 0.1, 
             e = errors(sol, exact)
             row = dict(degree=k, h=h, ndofs=sol.ndofs, nnz=sol.nnz, l2=e.l2, h1=e.h1,
                        t_mesh=sol.timings["mesh"], t_assemble=sol.timings["assemble"],
-                       t_solve=sol.timings["solve"], t_diagnostics=sol.timings["diagnostics"],
+                       t_condense=sol.timings["condense"], t_solve=sol.timings["solve"],
+                       t_diagnostics=sol.timings["diagnostics"],
                        t_total=wall, peak_mb=(peak + sol.factor_bytes) / 2**20,
                        backend=sol.backend, amplification=sol.amplification)
             rows.append(row)
             if echo:
                 echo(f"P{k} h={h:<6g} DOFs={sol.ndofs:>8d} L2={e.l2:.3e} H1={e.h1:.3e} "
                      f"t={wall:.2f}s (mesh {row['t_mesh']:.2f}, asm {row['t_assemble']:.2f}, "
-                     f"solve {row['t_solve']:.2f}) peak={row['peak_mb']:.0f} MB")
+                     f"condense {row['t_condense']:.2f}, solve {row['t_solve']:.2f}) "
+                     f"peak={row['peak_mb']:.0f} MB")
     return rows
 
 

@@ -25,10 +25,14 @@ class Solution:
         Discretisation and problem parameters (μ, μ_odd in 1/length², h in length);
         ``mu`` is NaN and ``mu_field`` the callable when μ varies in space.
     timings : dict
-        Wall times in seconds: ``mesh``, ``assemble``, ``solve``, ``diagnostics``, ``total``.
+        Wall times in seconds: ``mesh``, ``assemble`` (operators, load, index
+        maps), ``condense`` (elimination of the element interiors from P4 on:
+        the first stage of the direct solve), ``solve`` (factorisation and
+        triangular solves), ``diagnostics`` (resonance estimate), ``total``.
     nearest_eigenvalue : float
         Estimate of the discrete eigenvalue μ_n of K(λ, ·) closest to μ (NaN when
-        not computed, e.g. μ ≤ 0 where K is positive definite).
+        not computed, e.g. μ ≤ 0 where K is positive definite); its distance
+        |μ − μ_n| is bounded to 10 % (a Lanczos residual bound).
     amplification : float
         μ_n/|μ − μ_n|: how much the response to a load exciting that mode is
         amplified by the nearness of the resonance (1 when not computed).

@@ -463,18 +463,22 @@ def _solve_fixed(geometry, spec, degree, *, lam, mu, mu_odd, d0, body_force, inn
     F = np.zeros(2 * n) if body_force is None else assemble_load(basis, body_force)
     mixed = lam > MIXED_LAMBDA
     system = None
+    t_condense = 0.0
     if not mixed and mu_odd == 0.0:
         # symmetric displacement-only form: interiors condensed from P4 on, else the
         # reduced system gathered straight from the scalar operators
         if degree >= MIN_CONDENSE_DEGREE:
             local = mu * ops.local[3] if mu_field is None else ops.weighted_mass_local(mu_field)
-            system = _condensed_system(_condensation(geometry, spec, degree), lam, local, F)
+            condensation = _condensation(geometry, spec, degree)  # index maps: assembly
+            t1 = time.perf_counter()
+            system = _condensed_system(condensation, lam, local, F)  # elimination
+            t_condense = time.perf_counter() - t1
         if system is None:
             mass = mu * ops.data[3] if mu_field is None else ops.weighted_mass_values(mu_field)
             system = _gathered_system(_reduced(geometry, spec, degree), lam, mass, F)
     else:
         system = _general_system(geometry, spec, degree, ops, lam, mu, mu_field, mu_odd, mixed, F)
-    t_asm = time.perf_counter() - t0
+    t_asm = time.perf_counter() - t0 - t_condense
 
     t0 = time.perf_counter()
     u = np.zeros(system.size)
@@ -516,6 +520,7 @@ def _solve_fixed(geometry, spec, degree, *, lam, mu, mu_odd, d0, body_force, inn
     timings = {
         "mesh": t_mesh,
         "assemble": t_asm,
+        "condense": t_condense,
         "solve": t_solve,
         "diagnostics": t_diag,
         "total": time.perf_counter() - t_start,

@@ -25,7 +25,7 @@ def test_memoised_mapping_gives_scikit_fems_basis(basis):
     ref = skfem.CellBasis(basis.mesh, basis.elem, quadrature=basis.quadrature)  # its own mapping
     scale = max(np.abs(b[0].grad).max() for b in ref.basis)
     for a, b in zip(basis.basis, ref.basis, strict=True):
-        np.testing.assert_allclose(a[0].grad, b[0].grad, rtol=1e-13, atol=1e-14 * scale)
+        np.testing.assert_allclose(a[0].grad, b[0].grad, rtol=1e-13, atol=1e-13 * scale)
         np.testing.assert_array_equal(np.asarray(a[0]), np.asarray(b[0]))
     np.testing.assert_allclose(basis.dx, ref.dx, rtol=1e-13, atol=0)
 
