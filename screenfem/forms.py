@@ -62,19 +62,18 @@ def lagrange_element(degree: int):
 def scalar_basis(mesh, degree: int, intorder: int | None = None):
     """CellBasis of the degree-``degree`` Lagrange element on ``mesh``.
 
-    The default quadrature has order 2·degree (2·degree + 2 for P6): exact for
-    the mass and the stiffness on straight elements. On the curved ones the
-    integrands are not polynomials; for P3–P5, one order more changed no L2
-    error in its fourth digit down to 1e-10 (measured). P6 reaches the rounding
-    floor at h = 0.025 (ring: L2 2.2e-12): there order 12 gave 1.2e-11, 13
-    gave 3.9e-12, 14 gave 2.1e-12 and 15 (61 points instead of 42) 2.3e-12, the
-    curved elements alone at order 15 5.1e-12: the difference is the rounding
-    of the rules, not their exactness. scikit-fem's triangle rules go up to
-    order 19: enough for ``errors``' 2·6 + 4.
+    The default quadrature has order 2·degree: exact for the mass and the
+    stiffness on straight elements. On the curved ones the integrands are not
+    polynomials; one order more changed no L2 error in its fourth digit for
+    P3–P6 down to 1e-10 (measured). Below that, at P6 h = 0.025 (ring, 2e-12),
+    the rule's rounding shows as the factorisation's does: orders 12–15 gave
+    1.2e-11 to 2.1e-12 without iterative refinement, all 1.9e-12 with it
+    (see :func:`screenfem.solve`). scikit-fem's triangle rules go up to order
+    19: enough for ``errors``' 2·6 + 4.
     """
     import skfem
 
-    q = (2 * degree + (2 if degree >= 6 else 0)) if intorder is None else intorder
+    q = 2 * degree if intorder is None else intorder
     return skfem.CellBasis(mesh, lagrange_element(degree), mapping=_MemoMapping(mesh._mapping()),
                            intorder=q)
 

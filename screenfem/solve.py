@@ -35,6 +35,11 @@ from .solution import Solution, richardson_estimate
 __all__ = ["solve"]
 
 _RESIDUAL_TOL = 1e-8  # relative residual of the direct solve that triggers refinement
+#: From this degree on every solve takes one step of iterative refinement: P6 at
+#: h = 0.025 (ring) reaches L2 errors of 2e-12, and the factorisation's rounding
+#: made that 2.1e-12 with one MKL thread and 1.0e-11 with two; refined, 1.9e-12
+#: both (+0.19 s of a 4.3 s solve at 5e5 DOFs, measured).
+REFINE_DEGREE = 5
 #: A solve warns when μ is closer to a discrete eigenvalue than this fraction of
 #: the mean eigenvalue spacing. The 2D spectrum is dense: by Weyl's law the
 #: spacing is Δ ≈ 4π/(area·(1 + 1/(1+λ))), independent of μ (≈ 3.2 for the unit
@@ -491,7 +496,7 @@ def _solve_fixed(geometry, spec, degree, *, lam, mu, mu_odd, d0, body_force, inn
     ui = lu.solve(rhs)
     res = np.linalg.norm(system.apply(ui) - rhs)
     scale = max(np.linalg.norm(rhs), np.finfo(float).tiny)
-    if res > _RESIDUAL_TOL * scale:  # one step of iterative refinement
+    if res > _RESIDUAL_TOL * scale or degree >= REFINE_DEGREE:  # one step of refinement
         ui = ui + lu.solve(rhs - system.apply(ui))
         res = np.linalg.norm(system.apply(ui) - rhs)
     if not np.all(np.isfinite(ui)) or res > 1e-6 * scale:

@@ -192,3 +192,35 @@ def test_bad_input(kw, match):
     base.update(kw)
     with pytest.raises(ValueError, match=match):
         sf.solve(RING, **base)
+
+
+def test_high_degree_solves_take_a_refinement_step(monkeypatch):
+    # a factorisation whose solves carry 1e-9 relative noise (as rounding would at
+    # the 1e-12 error level of P6): one refinement step takes it to rounding for P5/P6;
+    # below REFINE_DEGREE only a residual above 1e-8 triggers it
+    import importlib
+
+    solve_mod = importlib.import_module("screenfem.solve")
+    exact_factorize = solve_mod.factorize
+
+    def noisy_factorize(K, **kw):
+        lu = exact_factorize(K, **kw)
+        rng = np.random.default_rng(0)
+
+        class Noisy:
+            backend, memory_bytes = lu.backend, lu.memory_bytes
+
+            @staticmethod
+            def solve(b):
+                x = lu.solve(b)
+                return x * (1 + 1e-9 * rng.standard_normal(x.shape))
+
+        return Noisy()
+
+    for degree, refined in ((6, True), (3, False)):
+        ref = sf.solve(RING, lam=LAM, mu=MU, degree=degree, h=0.3, check_resonance=False)
+        monkeypatch.setattr(solve_mod, "factorize", noisy_factorize)
+        got = sf.solve(RING, lam=LAM, mu=MU, degree=degree, h=0.3, check_resonance=False)
+        monkeypatch.setattr(solve_mod, "factorize", exact_factorize)
+        err = np.abs(got.dofs - ref.dofs).max() / np.abs(ref.dofs).max()
+        assert (err < 1e-13) if refined else (1e-11 < err < 1e-8), (degree, err)
