@@ -191,7 +191,7 @@ class CondensedSystem:
 
 class CondensedSolver:
     """K⁻¹ on whole fields (zero Dirichlet data) through a factorised condensed system:
-    what the resonance estimate's inverse iteration needs."""
+    what the resonance estimate's Lanczos steps need."""
 
     def __init__(self, system: CondensedSystem, lu):
         self.system, self.lu = system, lu

@@ -3,7 +3,7 @@
 MKL PARDISO (through pypardiso) was ~10× faster than SciPy's SuperLU on these
 systems when measured here, so it is the default where installed; SuperLU is
 the fallback. A factorisation is kept and reused for every right-hand side
-(inverse iteration for the resonance estimate, sweeps at fixed (λ, μ)).
+(Lanczos steps of the resonance estimate, sweeps at fixed (λ, μ)).
 """
 
 import weakref
@@ -57,7 +57,7 @@ def _pardiso(K, symmetric: bool, upper: bool):
 
     import pypardiso
 
-    # symmetric indefinite (mtype -2: Bunch–Kaufman, upper triangle only) when it
+    # symmetric indefinite (mtype -2, upper triangle only) when it
     # is: factor memory 763 → 398 MB and factorisation 2.6 → 1.4 s measured at
     # 2.2e5 DOFs against the general real mode 11 (METIS, scaling, matching)
     solver = pypardiso.PyPardisoSolver(mtype=-2 if symmetric else 11)

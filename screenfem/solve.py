@@ -6,10 +6,10 @@ reduced system is factorised with the fastest available direct solver.
 
 Every solve with μ > 0 also estimates the discrete eigenvalue μ_n of
 :math:`(A+\lambda B)x = \mu_n M x` nearest to μ by a few steps of block
-inverse iteration that reuse the factorisation, and reports the
-amplification μ_n/|μ − μ_n|: K(λ, μ) is singular at *every* eigenvalue of the
-2D operator, including non-radial ones that a symmetric load cannot see but a
-perturbed geometry excites.
+shift-invert Lanczos that reuse the factorisation (the distance |μ − μ_n|
+bounded to 10 %), and reports the amplification μ_n/|μ − μ_n|: K(λ, μ) is
+singular at *every* eigenvalue of the 2D operator, including non-radial ones
+that a symmetric load cannot see but a perturbed geometry excites.
 """
 
 import dataclasses
@@ -285,10 +285,14 @@ def _nearest_eigenvalue(lu, m_apply, mu, size, fixed=None, block=4, max_iters=10
     false resonance warning.
     """
     rng = np.random.default_rng(seed)  # fixed seed: reproducible diagnostics
+    block = min(block, size - (0 if fixed is None else int(np.count_nonzero(fixed))))
     X = rng.standard_normal((size, block))
     if fixed is not None:
         X[fixed] = 0.0
-    V, MV, _ = _m_orthonormal(X, m_apply(X))
+    start = _m_orthonormal(X, m_apply(X))
+    if start is None:  # fewer free DOFs than the block: nothing to estimate with
+        return math.nan, False
+    V, MV, _ = start
     basis = _Blocks(V, MV, 5 * block)  # room for five blocks: most estimates need four
     T = np.zeros((0, 0))
     near, converged = math.nan, False
@@ -491,6 +495,9 @@ def _solve_fixed(geometry, spec, degree, *, lam, mu, mu_odd, d0, body_force, inn
         dofs, val = _boundary_values(basis, name, g)
         u[dofs], u[dofs + n] = val[0], val[1]
     K = system.matrix
+    if K.shape[0] == 0:
+        raise ValueError(f"h = {spec.h!r} leaves no free DOFs at degree {degree}: "
+                         f"use a smaller h or a higher degree")
     rhs = system.rhs(u)
     lu = factorize(K, backend=backend, symmetric=(mu_odd == 0.0), upper=system.upper)
     ui = lu.solve(rhs)

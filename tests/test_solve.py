@@ -224,3 +224,8 @@ def test_high_degree_solves_take_a_refinement_step(monkeypatch):
         monkeypatch.setattr(solve_mod, "factorize", exact_factorize)
         err = np.abs(got.dofs - ref.dofs).max() / np.abs(ref.dofs).max()
         assert (err < 1e-13) if refined else (1e-11 < err < 1e-8), (degree, err)
+
+
+def test_a_mesh_without_free_dofs_is_a_clear_error():
+    with pytest.raises(ValueError, match="no free DOFs at degree 1"):
+        sf.solve(sf.Annulus(0.5, 1.0), lam=LAM, mu=10.0, degree=1, h=1.0)
