@@ -274,9 +274,9 @@ def _nearest_eigenvalue(lu, m_apply, mu, size, fixed=None, block=4, max_iters=10
 
     The block holds two pairs: the non-radial eigenvalues are double. Over 82
     values of μ from 15 to 600 on the ring and a perturbed container (P3), against
-    scipy's eigsh: block 4 met the bound every time (worst 1.0e-2 of the
-    distance) in 244 block solves; block 2 took 277 (worst 5e-2), block 1 319
-    and stopped 74 % off once. The sharper bound ‖r‖²/gap, with the gap taken
+    scipy's eigsh (``examples/resonance_sweep.py``): block 4 met the bound every
+    time (worst 1.0e-2 of the distance) in 244 block solves; block 2 took 277
+    (worst 5e-2), block 1 319 and stopped 74 % off once. The sharper bound ‖r‖²/gap, with the gap taken
     from the Ritz values, saved 10 % of the solves but was off by up to 8e-2
     with block 4 and by twice the distance with blocks 1 and 2: not used.
     The block inverse iteration this replaced (stopped on the change of its

@@ -106,3 +106,12 @@ def test_an_unconverged_resonance_estimate_warns(monkeypatch):
     monkeypatch.setattr(solve_mod, "_nearest_eigenvalue", one_step)
     with pytest.warns(RuntimeWarning, match="did not converge"):
         sf.solve(RING, lam=LAM, mu=MU, degree=2, h=0.2)
+
+
+def test_resonance_sweep_example_meets_the_bound():
+    from examples_loader import load_example
+
+    ex = load_example("resonance_sweep")
+    rows = ex.sweep("ring", ex.GEOMETRIES["ring"], np.geomspace(15.0, 600.0, 5))
+    assert len(rows) == 5 and all(r["solves"] >= 2 for r in rows)
+    assert max(r["error_of_distance"] for r in rows) <= 0.1
