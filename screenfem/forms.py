@@ -67,8 +67,8 @@ def scalar_basis(mesh, degree: int, intorder: int | None = None):
     polynomials; one order more changed no L2 error in its fourth digit for
     P3–P6 down to 1e-10 (measured). Below that, at P6 h = 0.025 (ring, 2e-12),
     the rule's rounding shows as the factorisation's does: orders 12–15 gave
-    1.2e-11 to 2.1e-12 without iterative refinement, all 1.9e-12 with it
-    (see :func:`screenfem.solve`). scikit-fem's triangle rules go up to order
+    1.2e-11 to 2.1e-12 without iterative refinement, orders 12 and 14 both
+    1.9e-12 with it (see :func:`screenfem.solve`). scikit-fem's triangle rules go up to order
     19: enough for ``errors``' 2·6 + 4.
     """
     import skfem

@@ -276,9 +276,10 @@ def _nearest_eigenvalue(lu, m_apply, mu, size, fixed=None, block=4, max_iters=10
     values of μ from 15 to 600 on the ring and a perturbed container (P3), against
     scipy's eigsh (``examples/resonance_sweep.py``): block 4 met the bound every
     time (worst 1.0e-2 of the distance) in 244 block solves; block 2 took 277
-    (worst 5e-2), block 1 319 and stopped 74 % off once. The sharper bound ‖r‖²/gap, with the gap taken
-    from the Ritz values, saved 10 % of the solves but was off by up to 8e-2
-    with block 4 and by twice the distance with blocks 1 and 2: not used.
+    (worst 5e-2), block 1 319 and stopped 74 % off once. The sharper bound
+    ‖r‖²/gap, with the gap taken from the Ritz values, saved 10 % of the solves
+    but was off by up to 8e-2 with block 4 and by twice the distance with
+    blocks 1 and 2: not used.
     The block inverse iteration this replaced (stopped on the change of its
     Ritz value: a guess) took 347 block solves for the same 82 values and ended
     on a wrong eigenvalue 5 times, once 0.04 from μ = 345 instead of 4.6: a
@@ -329,8 +330,10 @@ def _nearest_eigenvalue(lu, m_apply, mu, size, fixed=None, block=4, max_iters=10
         # converged itself, or known to stay below the chosen one
         o = len(nu) - 1 if i == 0 else 0
         b_o = _cluster_residual(nu, res, o) if nu[o] * nu[i] < 0 else 0.0
-        if _cluster_residual(nu, res, i) <= rtol * abs(nu[i]) and (b_o <= rtol * abs(nu[o])
-                                               or abs(nu[o]) + b_o < (1 - rtol) * abs(nu[i])):
+        nearest_settled = _cluster_residual(nu, res, i) <= rtol * abs(nu[i])
+        other_settled = (b_o <= rtol * abs(nu[o])
+                         or abs(nu[o]) + b_o < (1 - rtol) * abs(nu[i]))
+        if nearest_settled and other_settled:
             converged = True
             break
         basis.append(nxt[0], nxt[1])
