@@ -10,9 +10,9 @@ Both pay their meshing: screenfem's in-process caches are cleared and its
 on-disk mesh cache points at a fresh directory before every run.
 
 NGSolve is set up as a competent user would: the same graded size law as
-screenfem's meshes (size h·min(1, ρ/r_g), r_g = r_out/3, imposed with
-``MeshingParameters.RestrictH`` on rings of points), generated at a coarse
-h0 ∈ (0.1, 0.2] and refined uniformly (``ngmesh.Refine()`` puts new boundary
+screenfem's meshes (size h·min(1, ρ/r_g), r_g = ``screenfem.grading_for(p)``·r_out,
+imposed with ``MeshingParameters.RestrictH`` on rings of points), generated at a coarse
+h0 ∈ (0.2, 0.4] and refined uniformly (``ngmesh.Refine()`` puts new boundary
 nodes on the OCC circles; 3–10× cheaper than generating the fine mesh),
 ``mesh.Curve(p)`` (geometry order = FE order), ``VectorH1(order=p)``,
 symmetric storage with static condensation and NGSolve's ``sparsecholesky``
@@ -25,7 +25,7 @@ scipy (``screenfem.RadialField``).
 
 Per code, degree (2–6 for both; screenfem's P5/P6 are its own elements on
 order-5/6 lifted geometry, see ``screenfem._lagrange``) and tolerance the script finds
-the coarsest h on the ladder h_i = 0.2·2^(−i/4) meeting the tolerance (a
+the coarsest h on the ladder h_i = 0.4·2^(−i/4) meeting the tolerance (a
 predicted jump then a bisection; degrees whose predicted time is far above
 the best one found, or beyond 1e6 DOFs, are skipped), re-times the
 competitive candidates (``--repeats``, interleaving the two codes) and
@@ -87,9 +87,9 @@ SCENES = {"ring": (0.1, 1.0), "paper": (0.0083, 1.0)}
 LAM, KAPPA_TILDE = 3.0, 6.2
 TARGETS = (1e-6, 1e-9)
 #: Mesh-size ladder: h_i = H0 · 2^(−i/4).
-H0, STEPS_PER_OCTAVE = 0.2, 4
+H0, STEPS_PER_OCTAVE = 0.4, 4
 LADDER = [H0 * 2.0 ** (-i / STEPS_PER_OCTAVE) for i in range(40)]
-RATE_HS = (0.1, 0.05, 0.025)  # ladder points 4, 8, 12
+RATE_HS = (0.1, 0.05, 0.025)  # ladder points 8, 12, 16
 MAX_DOFS = 1.0e6
 #: Candidates (coarsest h per degree and tolerance) whose first timing is within
 #: this factor of the best first timing for the tolerance get the extra repeats.
@@ -186,11 +186,11 @@ class NgsolveCode:
             self.run(k, 0.2, inverse=inverse, condense=condense)
 
     def mesh(self, h, k):
-        """Graded curved mesh of size h·min(1, ρ/r_g): generated at h0 ∈ (0.1, 0.2], refined."""
+        """Graded curved mesh of size h·min(1, ρ/r_g): generated at h0 ∈ (0.2, 0.4], refined."""
         ng, r_in, r_out = self.ng, self.r_in, self.r_out
         nref = max(0, _ladder_index(h) // STEPS_PER_OCTAVE) if self.refine else 0
         h0 = h * 2**nref
-        r_g = r_out / 3
+        r_g = sf.grading_for(k) * r_out  # screenfem's default law for degree k
         shape = self.Circle((0, 0), r_out).Face() - self.Circle((0, 0), r_in).Face()
         for e in shape.edges:  # the inner circle is the short one
             if e.mass < math.pi * (r_in + r_out):
@@ -199,7 +199,7 @@ class NgsolveCode:
                 e.name = "outer"
         mp = self.meshing.MeshingParameters(maxh=h0)
         rho = r_in
-        while rho < r_g:  # rings of size constraints, spaced by the local size
+        while rho < min(r_g, r_out):  # rings of size constraints, spaced by the local size
             s = h0 * rho / r_g
             for t in np.linspace(0, 2 * np.pi, max(8, math.ceil(2 * np.pi * rho / s)), endpoint=False):
                 mp.RestrictH(rho * math.cos(t), rho * math.sin(t), 0.0, s)
@@ -530,7 +530,7 @@ def bench_scene(scene, *, use_ngsolve, repeats, profile, threads=1, solvers=True
                 cpu_count=os.cpu_count(), threads=threads, python=sys.version.split()[0],
                 peak_rss_mb=_peak_rss_mb(),
                 ngsolve=dict(inverse="sparsecholesky", condense=True, mesh="RestrictH-graded, generated at "
-                             "h0 in (0.1, 0.2] and refined uniformly; Curve(p)") if use_ngsolve else None,
+                             "h0 in (0.2, 0.4] and refined uniformly; Curve(p)") if use_ngsolve else None,
                 rates=rate_table, time_to=table, solvers=solver_rows, profiles=profiles,
                 runs=[r for c in codes for r in known[c.name].values()]
                 + [r for c in codes for runs in timed[c.name].values() for r in runs[1:]])

@@ -43,9 +43,9 @@ def one(degree: int, h: float, backend: str) -> dict:
 
 
 def cases(quick: bool):
-    p3 = (0.04, 0.02) if quick else (0.04, 0.02, 0.0125, 0.009)
-    p4 = (0.05, 0.025) if quick else (0.05, 0.025, 0.0125)
-    p6 = (0.05,) if quick else (0.05, 0.025, 0.0175)  # P4–P6 condense element interiors
+    p3 = (0.04, 0.02) if quick else (0.04, 0.02, 0.0125, 0.0095)
+    p4 = (0.05, 0.025) if quick else (0.05, 0.025, 0.014)
+    p6 = (0.05,) if quick else (0.05, 0.035, 0.023)  # P4–P6 condense element interiors
     out = ([(3, h, "pardiso") for h in p3] + [(4, h, "pardiso") for h in p4]
            + [(6, h, "pardiso") for h in p6])
     # SuperLU (the fallback) on the same systems up to ~2e5 DOFs: beyond, minutes

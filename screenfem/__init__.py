@@ -29,7 +29,7 @@ from .geometry import Annulus, Domain, EllipticAnnulus, OutlineDomain, Perturbed
 from .inflation_io import InflationData, inflation_from_dumps, write_inflation_dumps
 from .lammps_io import read_dump, read_dumps, write_dump, write_extxyz
 from .manufactured import ManufacturedField
-from .meshing import mesh_geometry
+from .meshing import grading_for, mesh_geometry
 from .odd import (
     OddRadialField,
     odd_coefficient_matrix,
@@ -64,6 +64,7 @@ __all__ = [
     "fit_kappa_shells",
     "fit_lam_mu",
     "fit_odd",
+    "grading_for",
     "inflation_from_dumps",
     "InflationData",
     "kappa_from_mu",

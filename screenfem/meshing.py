@@ -8,11 +8,21 @@ The element size is graded from the inner ring,
 
 .. math::  s(\\rho) = h \\min\\Bigl(1, \\frac{\\max(\\rho, r_\\mathrm{in})}{r_g}\\Bigr),
 
-with ρ the distance from the centre of the inner circle and ``r_g`` (default
-r_out/3) the grading radius. The solution near the inflated grain varies on
-the scale ρ itself (like r_in/ρ for elasticity), so s ∝ ρ equidistributes the
-error, keeps a fixed number of elements around the inner ring and makes the
-element count grow only like log(r_out/r_in).
+with ρ the distance from the centre of the inner circle and ``r_g`` the
+grading radius. Near the inflated grain the solution varies on the scale ρ
+itself (like r_in/ρ), so s ∝ ρ gives every ring of elements the same relative
+error and makes the element count grow only like log(r_out/r_in). How steep
+the grading should be depends on the degree p: the far field is a wave of
+wavenumber κ, whose interpolation error on elements of size h carries a
+1/(p+1)! that the near field's (s/ρ)^(p+1) does not, and balancing the two
+gives r_g ∝ (p+1)!^(1/(p+1))/κ. :func:`grading_for` implements that law; its
+constant is set so that P2 at κ̃ = 6.2 keeps r_g = r_out/3, its measured
+optimum. Measured by ``examples/grading_study.py`` (L2 error × DOFs^((p+1)/2)
+over a grid of r_g, λ = 3; ring r_in = 0.1 at κ̃ = 0, 2, 6.2, 20 and the paper
+scene r_in = 0.0083 at κ̃ = 6.2; P2–P6): the law's r_g is within 3 % of the
+grid's best error constant in every case (at most 2 % more DOFs at equal
+error). The old fixed r_g = r_out/3 needed 1.1× (P3), 1.2× (P4), 1.3–1.4×
+(P5), 1.4–1.5× (P6) the DOFs at κ̃ = 6.2 and up to 2× at κ̃ ≤ 2.
 """
 
 import contextlib
@@ -31,10 +41,52 @@ import numpy as np
 from ._validate import check_positive
 from .geometry import Annulus, EllipticAnnulus, OutlineDomain, PerturbedAnnulus
 
-__all__ = ["MeshSpec", "mesh_cache_dir", "mesh_geometry"]
+__all__ = ["MeshSpec", "grading_for", "mesh_cache_dir", "mesh_geometry"]
 
 #: Bump when the meshing recipe changes, so stale cache files are never reused.
 _RECIPE_VERSION = 2  # 2: binary .msh (exact coordinates)
+
+
+#: κ × outer size the degree-only law is set for: the paper's κ̃ = 6.2.
+KAPPA_SIZE_REF = 6.2
+#: r_g at P2 and κ̃ = 6.2 (the measured optimum, and the grading of every mesh so far).
+GRADING_P2 = 1.0 / 3.0
+#: Largest grading radius (fraction of the outer size): the whole domain graded
+#: (κ → 0, elasticity: the optimum at P6 was r_g ≈ 2, flat from 1.5 to 3).
+MAX_GRADING = 2.0
+
+
+def grading_for(degree: int, kappa_size: float | None = None) -> float:
+    """Grading radius r_g, as a fraction of the outer size, for degree p and κ.
+
+    Parameters
+    ----------
+    degree : int
+        Lagrange degree p ≥ 1.
+    kappa_size : float, optional
+        κ times the outer size (dimensionless; κ = √(|μ|/(1+λ)), the radial
+        wavenumber, or the decay rate for μ < 0). Default: the degree-only law,
+        set for κ̃ = 6.2, which does not depend on μ, so a sweep over μ at fixed h
+        keeps one mesh.
+
+    Returns
+    -------
+    float
+        min(2, (1/3) · ((p+1)!^(1/(p+1)) / 3!^(1/3)) · 6.2 / (κ·size)): 1/3,
+        0.41, 0.48, 0.55, 0.62 for p = 2 … 6 at κ̃ = 6.2. P1 takes the P2 value:
+        it is pre-asymptotic at practical sizes, and its measured optimum
+        disagreed between scenes (r_g ≈ 0.2 on the ring, 0.5 on the paper scene).
+    """
+    if isinstance(degree, bool) or not isinstance(degree, int | np.integer) or degree < 1:
+        raise ValueError(f"degree must be an integer >= 1, got {degree!r}")
+    kr = KAPPA_SIZE_REF if kappa_size is None else float(kappa_size)
+    if not (math.isfinite(kr) and kr >= 0.0):
+        raise ValueError(f"kappa_size must be finite and >= 0, got {kappa_size!r}")
+    if kr == 0.0:
+        return MAX_GRADING
+    p = max(int(degree), 2)
+    factor = math.factorial(p + 1) ** (1.0 / (p + 1)) / math.factorial(3) ** (1.0 / 3.0)
+    return min(MAX_GRADING, GRADING_P2 * factor * (KAPPA_SIZE_REF / kr))
 
 
 @dataclass(frozen=True)

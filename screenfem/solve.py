@@ -29,7 +29,7 @@ from ._condense import MIN_DEGREE as MIN_CONDENSE_DEGREE
 from ._condense import CondensedSolver, condense
 from ._reduced import reduce_dirichlet, symmetric_apply
 from .linsolve import factorize
-from .meshing import MeshSpec, mesh_geometry
+from .meshing import MeshSpec, grading_for, mesh_geometry
 from .solution import Solution, richardson_estimate
 
 __all__ = ["solve"]
@@ -376,7 +376,7 @@ def solve(
     body_force=None,
     inner=None,
     outer=None,
-    grading: float = 1.0 / 3.0,
+    grading: float | None = None,
     layer: float | None = None,
     check_resonance: bool = True,
     backend: str | None = None,
@@ -414,8 +414,11 @@ def solve(
     body_force, inner, outer : callable, optional
         Maps points of shape (2, n) to vectors of shape (2, n): force density f,
         and Dirichlet data g_in (default d0 r̂) and g_out (default 0).
-    grading : float
+    grading : float, optional
         Grading radius as a fraction of the outer size (see :mod:`screenfem.meshing`).
+        Default :func:`~screenfem.meshing.grading_for`: from the degree alone with
+        ``h`` (one mesh per h and degree, whatever μ), from the degree and κ with
+        ``tol``; 1/3 with a boundary layer.
     layer : float, optional
         Boundary-layer width at the inner ring (length). Default: 1/κ for
         constant μ < 0 with κ̃ > 3 (strong screening), else none.
@@ -440,9 +443,11 @@ def solve(
     if tol is None:
         if h is None:
             raise ValueError("give either h (element size, length) or tol (relative L2 error)")
+        degree = 2 if degree is None else check_degree(degree)
+        if grading is None:
+            grading = LAYER_GRADING if layer else grading_for(degree)
         spec = MeshSpec(h, grading, layer)
-        return _solve_fixed(geometry, spec, 2 if degree is None else check_degree(degree),
-                            estimate_error=estimate_error, **kw)
+        return _solve_fixed(geometry, spec, degree, estimate_error=estimate_error, **kw)
     tol = check_finite("tol", tol)
     if not 0.0 < tol < 0.1:
         raise ValueError(f"tol must lie in (0, 0.1), got {tol!r}")
@@ -556,6 +561,11 @@ def _solve_fixed(geometry, spec, degree, *, lam, mu, mu_odd, d0, body_force, inn
     return sol
 
 
+#: Grading radius with a boundary layer: the layer law (size h·ℓ/r_g at the ring)
+#: was tuned with it (the strong-screening rows of the README).
+LAYER_GRADING = 1.0 / 3.0
+
+
 def _default_layer(geometry, mu, lam) -> float:
     if callable(mu) or not mu < 0:
         return 0.0
@@ -598,6 +608,9 @@ def _solve_to_tol(geometry, tol, degree, h, grading, layer, kw) -> Solution:
     mu, lam = kw["mu"], kw["lam"]
     kappa = 0.0 if callable(mu) else math.sqrt(abs(check_finite("mu", mu)) / (1.0 + lam))
     k = _degree_for(tol, kappa * size, not callable(mu) and mu > 0) if degree is None else degree
+    if grading is None:
+        grading = (LAYER_GRADING if layer else
+                   grading_for(k, None if callable(mu) else kappa * size))
     if h is None:
         # a few elements per wavelength 2π/κ to start, never coarser than size/6:
         # the 2h comparison mesh must already be in the asymptotic range

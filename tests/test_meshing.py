@@ -165,3 +165,37 @@ def test_high_order_lift_keeps_interpolation_optimal_where_curvature_varies(degr
         errs.append(np.sqrt(np.sum(diff**2 * bq.dx)))
     rate = np.polyfit(np.log(hs), np.log(errs), 1)[0]
     assert rate > degree + 1 - 0.15, (rate, errs)
+
+
+def test_grading_law_values_and_bad_input():
+    # P2 at the reference κ̃ keeps r_out/3; the law grows like (p+1)!^(1/(p+1)) and as 1/κ
+    assert sf.grading_for(2) == 1.0 / 3.0
+    ratio = (5040 ** (1 / 7)) / (6 ** (1 / 3))
+    assert sf.grading_for(6) == pytest.approx(ratio / 3.0, rel=1e-12)
+    assert sf.grading_for(6, 12.4) == pytest.approx(sf.grading_for(6) / 2, rel=1e-12)
+    assert sf.grading_for(3, 0.0) == sf.grading_for(3, 0.01) == 2.0  # whole domain graded
+    for bad in (0, 2.0, True):
+        with pytest.raises(ValueError, match="degree"):
+            sf.grading_for(bad)
+    with pytest.raises(ValueError, match="kappa_size"):
+        sf.grading_for(3, -1.0)
+
+
+def _error_constant(k, grading, hs):
+    ring = sf.Annulus(0.1, 1.0)
+    mu = sf.mu_from_kappa_tilde(6.2, r_out=1.0, lam=3.0)
+    exact = sf.RadialField(0.1, 1.0, 3.0, mu)
+    logs = []
+    for h in hs:
+        sol = sf.solve(ring, lam=3.0, mu=mu, degree=k, h=h, grading=grading, check_resonance=False)
+        logs.append(np.log(sf.errors(sol, exact).l2 * (sol.ndofs / 1e4) ** ((k + 1) / 2)))
+    return float(np.exp(np.mean(logs)))
+
+
+def test_degree_law_grading_beats_the_fixed_third_at_p6():
+    # examples/grading_study.py: 4.35x smaller error constant at P6 on the ring (1.5x fewer
+    # DOFs at equal error); a gain below 2.5x fails this. The solve default is the law.
+    hs = (0.2, 0.14)
+    law, third = _error_constant(6, None, hs), _error_constant(6, 1.0 / 3.0, hs)
+    assert law < 0.4 * third
+    assert law == pytest.approx(_error_constant(6, sf.grading_for(6), hs), rel=1e-12)

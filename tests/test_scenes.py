@@ -146,7 +146,7 @@ def test_fem_vs_closed_form(tmp_path):
     s = run("fem_vs_closed_form", tmp_path)
     assert s["scene"]["route"] == "fem-2d"
     l2 = {c["degree"]: c["l2"] for c in s["cases"]}
-    # README table at h = 0.2: P2 1.1e-1, P3 9.8e-4
+    # README table at h = 0.2: P2 1.1e-1, P3 1.1e-3
     assert l2[3] < 2e-3 < 0.05 < l2[2] < 0.2
     assert {"field.vtu", "field.png", "profiles.png"} <= set(s["files"])
 

@@ -1,5 +1,6 @@
 """FEM against closed forms and manufactured solutions: observed rates, invariants, failures."""
 
+import importlib
 import warnings
 
 import numpy as np
@@ -49,9 +50,10 @@ def test_high_degree_against_closed_form(degree):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(("degree", "hs"), [(5, (0.05, 0.025)), (6, (0.05, 0.05 / 2**0.5))])
+@pytest.mark.parametrize(("degree", "hs"), [(5, (0.05, 0.025)), (6, (0.1, 0.1 / 2**0.5))])
 def test_high_degree_rate_against_closed_form_asymptotic(degree, hs):
-    # measured 5.94 and 6.90 (P5: 3.5e5 DOFs, ~20 s; P6: 2.5e5 DOFs, ~15 s)
+    # measured 5.99 and 6.90 (P5: 5.2e5 DOFs; P6: 1.1e5 DOFs). P6 graded by
+    # grading_for(6) is at the rounding floor (4.6e-12) at h = 0.05 already: one octave coarser
     exact = sf.RadialField(RING.r_in, RING.r_out, LAM, MU)
     errs = [sf.errors(sf.solve(RING, lam=LAM, mu=MU, degree=degree, h=h), exact).l2 for h in hs]
     assert abs(_rate(hs, errs) - (degree + 1)) < 0.3, errs
@@ -229,3 +231,28 @@ def test_high_degree_solves_take_a_refinement_step(monkeypatch):
 def test_a_mesh_without_free_dofs_is_a_clear_error():
     with pytest.raises(ValueError, match="no free DOFs at degree 1"):
         sf.solve(sf.Annulus(0.5, 1.0), lam=LAM, mu=10.0, degree=1, h=1.0)
+
+
+@pytest.mark.parametrize(("kw", "expected"), [
+    (dict(h=0.1, degree=6), lambda k: sf.grading_for(6)),  # h: the degree alone
+    (dict(h=0.1, degree=3, mu=-4.0 * 30.0**2), lambda k: 1.0 / 3.0),  # boundary layer
+    (dict(tol=1e-5), lambda k: sf.grading_for(k, 20.0)),  # tol: degree and κ
+    (dict(tol=1e-5, mu=0.0), lambda k: 2.0),
+])
+def test_default_grading(monkeypatch, kw, expected):
+    solve_mod = importlib.import_module("screenfem.solve")
+    seen = {}
+
+    class Stop(Exception):
+        pass
+
+    def spy(geometry, spec, degree, **_):
+        seen.update(grading=spec.grading, degree=degree)
+        raise Stop
+
+    monkeypatch.setattr(solve_mod, "_solve_fixed", spy)
+    base = dict(lam=LAM, mu=sf.mu_from_kappa_tilde(20.0, r_out=1.0, lam=LAM))
+    base.update(kw)
+    with pytest.raises(Stop):
+        sf.solve(RING, **base)
+    assert seen["grading"] == expected(seen["degree"])

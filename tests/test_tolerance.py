@@ -21,7 +21,7 @@ CASES = [
 ]
 SLOW = [
     pytest.param(1e-4, 6.2, False, 1e-3, marks=pytest.mark.xfail(
-        strict=True, reason="tol met (9.4e-5) but the Richardson estimate is 6.5x pessimistic: "
+        strict=True, reason="tol met (1.4e-4) but the Richardson estimate is 5.2x pessimistic: "
                             "the 2h mesh is pre-asymptotic at the 1e-4 grain")),   # tiny grain
     (0.1, 1e3, True, 1e-3),     # κ̃ = 1e3: layer of width 1e-3 r_out
     (0.1, 1e4, True, 1e-3),     # κ̃ = 1e4: 1e-4 r_out (~5 min, 1.1e6 DOFs)
@@ -68,8 +68,8 @@ def test_tol_validation():
 @pytest.mark.slow
 def test_tol_met_at_kappa_tilde_100():
     """Pollution at κ̃ = 100 (16 wavelengths across the annulus): tol is met (P4,
-    865 052 DOFs, true 2.1e-5 ≤ 1e-3, ~9 GB, measured).  The Richardson estimate
-    stays on the safe side but is 6.6× pessimistic: its 2h mesh has 2.5
+    733 880 DOFs, true 2.3e-5 ≤ 1e-3, 4.9 GiB, 170 s, measured).  The Richardson
+    estimate stays on the safe side but is 13× pessimistic: its 2h mesh has 2.5
     elements per wavelength, still pre-asymptotic for the pollution term."""
     sol, true = _case(0.1, 100.0, False, 1e-3)
     assert sol.degree >= 4  # pollution: the highest degrees
