@@ -3,9 +3,13 @@
 MKL PARDISO (through pypardiso) was ~10× faster than SciPy's SuperLU on these
 systems when measured here, so it is the default where installed; SuperLU is
 the fallback. A factorisation is kept and reused for every right-hand side
-(Lanczos steps of the resonance estimate, sweeps at fixed (λ, μ)).
+(Lanczos steps of the resonance estimate, sweeps at fixed (λ, μ)), and
+PARDISO's symbolic analysis for every (λ, μ) on one mesh and degree (sweeps
+and fits over μ: P3 at 2.2e5 DOFs, factorisation and solves 1.59 → 0.76 s per
+value of μ; P6 at 2.2e5, 0.85 → 0.53 s; measured).
 """
 
+import threading
 import weakref
 from dataclasses import dataclass, field
 
@@ -52,20 +56,64 @@ class Factorization:
         return self._solve(np.asarray(b, dtype=float))
 
 
-def _pardiso(K, symmetric: bool, upper: bool):
+#: PARDISO's symbolic analyses (ordering, elimination tree) kept for reuse, keyed
+#: by the pattern's owner: the systems of one mesh and degree share one pattern
+#: for every (λ, μ), and the analysis is ~45 % of a factorisation (P3, 2.1e5
+#: unknowns: analysis 0.55 s, numerical factorisation 0.65 s, measured). One
+#: entry: a new pattern evicts the old analysis.
+_ANALYSES: dict = {}
+_LOCK = threading.Lock()
+
+
+class _Analysed:
+    """A PARDISO handle with a symbolic analysis; ``busy`` while a factorisation uses it."""
+
+    def __init__(self, solver, owner, shape, nnz):
+        self.solver, self.owner = solver, weakref.ref(owner, self._owner_gone)
+        self.shape, self.nnz, self.busy = shape, nnz, False
+
+    def _owner_gone(self, _ref):
+        """The mesh's maps were dropped: no matrix can reuse this analysis any more."""
+        with _LOCK:
+            kept = _ANALYSES.get("last") is self
+            if kept:
+                del _ANALYSES["last"]
+        if kept and not self.busy:
+            self.free()
+
+    def fits(self, owner, A, mtype) -> bool:
+        return (not self.busy and self.owner() is owner and self.shape == A.shape
+                and self.nnz == A.nnz and self.solver.mtype == mtype)
+
+    def release_factors(self):
+        """Free L and U (phase 0) but keep the analysis for the next matrix; free
+        everything if a newer pattern has taken this one's place meanwhile."""
+        with _LOCK:
+            kept = _ANALYSES.get("last") is self
+        if kept:
+            _call(self.solver, self._A, 0)
+        else:
+            self.free()
+        self._A, self.busy = None, False
+
+    def free(self):
+        self.solver.free_memory(everything=True)
+
+
+def _call(solver, A, phase, b=None):
+    solver.set_phase(phase)
+    return solver._call_pardiso(A, np.zeros((A.shape[0], 1)) if b is None else b)
+
+
+def _new_solver(mtype, symmetric):
     import os
 
     import pypardiso
 
-    # symmetric indefinite (mtype -2, upper triangle only) when it
-    # is: factor memory 763 → 398 MB and factorisation 2.6 → 1.4 s measured at
-    # 2.2e5 DOFs against the general real mode 11 (METIS, scaling, matching)
-    solver = pypardiso.PyPardisoSolver(mtype=-2 if symmetric else 11)
+    solver = pypardiso.PyPardisoSolver(mtype=mtype)
     # Each new PyPardisoSolver globs the whole environment for mkl_rt (~0.2 s
     # measured, more than a small solve): remember the library it found.
     os.environ.setdefault("PYPARDISO_MKL_RT", solver.libmkl._name)
-    A = K if upper else sp.triu(K, format="csr") if symmetric else sp.csr_matrix(K)
-    A.sort_indices()
     if symmetric:
         # own settings; minimum-degree ordering; 1e-8 pivot perturbation; 1×1
         # diagonal pivots. Minimum degree against METIS, analysis + factorisation
@@ -77,16 +125,47 @@ def _pardiso(K, symmetric: bool, upper: bool):
         # pivot in any of them; the residual check of every solve stays the guard.
         for i, v in ((1, 1), (2, 0), (10, 8), (11, 0), (13, 0), (21, 0)):
             solver.set_iparm(i, v)
-    solver.factorize(A)
+    return solver
+
+
+def _pardiso(K, symmetric: bool, upper: bool, owner=None):
+    # symmetric indefinite (mtype -2, upper triangle only) when it
+    # is: factor memory 763 → 398 MB and factorisation 2.6 → 1.4 s measured at
+    # 2.2e5 DOFs against the general real mode 11 (METIS, scaling, matching)
+    mtype = -2 if symmetric else 11
+    A = K if upper else sp.triu(K, format="csr") if symmetric else sp.csr_matrix(K)
+    A.sort_indices()
+    entry = None
+    if owner is not None:
+        with _LOCK:  # a handle serves one factorisation at a time (threaded sweeps)
+            last = _ANALYSES.get("last")
+            if last is not None and last.fits(owner, A, mtype):
+                entry, entry.busy = last, True
+    if entry is not None:
+        solver = entry.solver
+        _call(solver, A, 22)  # numerical factorisation on the kept analysis
+    else:
+        solver = _new_solver(mtype, symmetric)
+        _call(solver, A, 12)
+        if owner is not None:
+            entry = _Analysed(solver, owner, A.shape, A.nnz)
+            entry.busy = True
+            with _LOCK:
+                last = _ANALYSES.get("last")
+                _ANALYSES["last"] = entry
+            if last is not None and not last.busy:
+                last.free()  # a busy one frees itself when its factorisation goes
     # iparm(15): peak of the analysis; iparm(16) + iparm(17): factor + solve (KiB)
     kib = max(solver.get_iparm(15), solver.get_iparm(16) + solver.get_iparm(17))
 
     def solve(b):
         # phase 33 on the stored factors; pypardiso's own solve() would hash all of
         # A's arrays first to check that it is the factorised matrix (0.4 s at 2e7 nnz)
-        solver.set_phase(33)
-        return solver._call_pardiso(A, np.asfortranarray(b))
+        return _call(solver, A, 33, np.asfortranarray(b))
 
+    if entry is not None:
+        entry._A = A
+        return solve, 1024 * int(kib), (entry.release_factors,)
     return solve, 1024 * int(kib), (solver.free_memory, True)
 
 
@@ -104,7 +183,7 @@ def _is_symmetric(K) -> bool:
 
 
 def factorize(K, *, backend: str | None = None, symmetric: bool | None = None,
-              upper: bool = False) -> Factorization:
+              upper: bool = False, pattern_owner=None) -> Factorization:
     """Factorise ``K`` with the given backend (default: the fastest available).
 
     ``symmetric`` (default: tested) lets PARDISO use its symmetric indefinite
@@ -112,6 +191,14 @@ def factorize(K, *, backend: str | None = None, symmetric: bool | None = None,
     triangle (CSR, diagonal included), as PARDISO's symmetric mode stores it.
     The solver's memory is released when the factorisation is collected
     (pypardiso itself never frees MKL's: ~1 GB per solve leaked at 3e5 DOFs).
+
+    ``pattern_owner`` (any object that owns K's sparsity pattern, e.g. the index
+    maps of one mesh and degree) lets PARDISO keep its symbolic analysis for the
+    next matrix of that owner with the same pattern: only the numerical
+    factorisation is redone (0.54 s instead of 1.2 s at 2.1e5 unknowns, P3). The
+    caller promises that a matrix of the same owner, shape and nnz has the same
+    pattern. Released factorisations free L and U; the analysis stays until a
+    new pattern replaces it.
     """
     name = backend or available_backends()[0]
     makers = {"pardiso": _pardiso, "superlu": _superlu}
@@ -121,7 +208,10 @@ def factorize(K, *, backend: str | None = None, symmetric: bool | None = None,
         symmetric = True
     elif symmetric is None:
         symmetric = _is_symmetric(K)
-    solve, nbytes, release = makers[name](K, bool(symmetric), upper)
+    if name == "pardiso":
+        solve, nbytes, release = _pardiso(K, bool(symmetric), upper, pattern_owner)
+    else:
+        solve, nbytes, release = _superlu(K, bool(symmetric), upper)
     fac = Factorization(name, K.shape, solve, nbytes)
     if release is not None:
         weakref.finalize(fac, *release)

@@ -84,6 +84,8 @@ def grading_for(degree: int, kappa_size: float | None = None) -> float:
         raise ValueError(f"kappa_size must be finite and >= 0, got {kappa_size!r}")
     if kr == 0.0:
         return MAX_GRADING
+    if math.isclose(kr, KAPPA_SIZE_REF, rel_tol=1e-12):  # κ̃ = 6.2 through μ ↔ κ̃ rounding
+        kr = KAPPA_SIZE_REF
     p = max(int(degree), 2)
     factor = math.factorial(p + 1) ** (1.0 / (p + 1)) / math.factorial(3) ** (1.0 / 3.0)
     return min(MAX_GRADING, GRADING_P2 * factor * (KAPPA_SIZE_REF / kr))

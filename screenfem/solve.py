@@ -96,7 +96,9 @@ class _System:
     ``shift_invert(lu)`` has ``solve`` = (K − μM)⁻¹ on vectors of ``eigen_size``
     rows and ``mass_apply`` multiplies them by M; ``eigen_fixed`` (a boolean mask
     or None) marks the rows that are Dirichlet DOFs, which ``solve`` ignores and
-    returns as zero.
+    returns as zero. ``pattern_owner`` (None: none) owns the matrix's sparsity
+    pattern, the same for every (λ, μ) on one mesh and degree: the factorisation
+    keeps its symbolic analysis for the next matrix of that owner.
     """
 
     matrix: object
@@ -110,6 +112,7 @@ class _System:
     mass_apply: object
     eigen_size: int
     eigen_fixed: object = None
+    pattern_owner: object = None
 
 
 def _fill(free, x, u):
@@ -127,7 +130,8 @@ def _gathered_system(red, lam, mass, F) -> _System:
         U, True, 2 * U.nnz - U.shape[0], len(F),
         rhs=lambda u: F[free] - red.apply_full(lam, mass, u)[free],  # u is zero on the free DOFs
         apply=lambda x: symmetric_apply(U, x, diagonal), expand=functools.partial(_fill, free),
-        shift_invert=lambda lu: lu, mass_apply=red.mass_apply, eigen_size=len(free))
+        shift_invert=lambda lu: lu, mass_apply=red.mass_apply, eigen_size=len(free),
+        pattern_owner=red)
 
 
 def _condensed_system(condensation, lam, mass_local, F):
@@ -147,7 +151,7 @@ def _condensed_system(condensation, lam, mass_local, F):
         apply=lambda x: symmetric_apply(U, x, diagonal),
         expand=lambda x, u: csys.expand(x[:, None], F[:, None], u[:, None])[:, 0],
         shift_invert=lambda lu: CondensedSolver(csys, lu), mass_apply=ops.mass_apply,
-        eigen_size=len(F), eigen_fixed=fixed)
+        eigen_size=len(F), eigen_fixed=fixed, pattern_owner=condensation)
 
 
 def _general_system(geometry, spec, degree, ops, lam, mu, mu_field, mu_odd, mixed, F) -> _System:
@@ -507,7 +511,8 @@ def _solve_fixed(geometry, spec, degree, *, lam, mu, mu_odd, d0, body_force, inn
         raise ValueError(f"h = {spec.h!r} leaves no free DOFs at degree {degree}: "
                          f"use a smaller h or a higher degree")
     rhs = system.rhs(u)
-    lu = factorize(K, backend=backend, symmetric=(mu_odd == 0.0), upper=system.upper)
+    lu = factorize(K, backend=backend, symmetric=(mu_odd == 0.0), upper=system.upper,
+                   pattern_owner=system.pattern_owner)
     ui = lu.solve(rhs)
     res = np.linalg.norm(system.apply(ui) - rhs)
     scale = max(np.linalg.norm(rhs), np.finfo(float).tiny)

@@ -39,7 +39,7 @@ class Spectrum:
 
 
 def spectrum(geometry, *, lam: float, near: float, k: int = 6, degree: int = 2, h: float,
-             grading: float = 1.0 / 3.0) -> Spectrum:
+             grading: float | None = None) -> Spectrum:
     """The ``k`` discrete eigenvalues nearest to ``near`` (shift-invert Lanczos).
 
     Parameters
@@ -53,7 +53,8 @@ def spectrum(geometry, *, lam: float, near: float, k: int = 6, degree: int = 2, 
     k : int
         Number of eigenvalues, ≥ 1.
     degree, h, grading
-        Discretisation, as in :func:`screenfem.solve`.
+        Discretisation, as in :func:`screenfem.solve` with ``h`` (grading default
+        :func:`~screenfem.meshing.grading_for` of the degree: the mesh that solve uses).
     """
     import importlib
 
@@ -65,9 +66,10 @@ def spectrum(geometry, *, lam: float, near: float, k: int = 6, degree: int = 2, 
     degree = check_degree(degree)
     if isinstance(k, bool) or not isinstance(k, int | np.integer) or k < 1:
         raise ValueError(f"k must be an integer >= 1, got {k!r}")
-    from .meshing import MeshSpec
+    from .meshing import MeshSpec, grading_for
 
-    ops = solve_mod._operators(geometry, MeshSpec(h, grading), degree)
+    spec = MeshSpec(h, grading_for(degree) if grading is None else grading)
+    ops = solve_mod._operators(geometry, spec, degree)
     n = ops.n
     fixed = solve_mod.dirichlet_dofs(ops.basis)
     fixed = np.unique(np.concatenate([fixed, fixed + n]))

@@ -40,3 +40,41 @@ def test_unknown_backend_names_the_valid_ones():
     K, _ = _indefinite(10)
     with pytest.raises(ValueError, match="backend must be one of"):
         factorize(K, backend="mumps")
+
+
+class _Owner:
+    """Stands for the index maps of one mesh and degree (anything weak-referenceable)."""
+
+
+def _phases(monkeypatch):
+    import screenfem.linsolve as ls
+
+    seen, call = [], ls._call
+    monkeypatch.setattr(ls, "_call", lambda solver, A, phase, b=None: (
+        seen.append(phase), call(solver, A, phase, b))[1])
+    return seen
+
+
+@pytest.mark.skipif("pardiso" not in available_backends(), reason="PARDISO not installed")
+def test_pardiso_keeps_the_analysis_for_the_same_pattern(monkeypatch):
+    import screenfem.linsolve as ls
+
+    K, b = _indefinite()
+    K2 = (K - 0.3 * sp.eye(K.shape[0])).tocsr()  # the same pattern, other values (another μ)
+    up, up2 = sp.triu(K, format="csr"), sp.triu(K2, format="csr")
+    owner = _Owner()
+    seen = _phases(monkeypatch)
+    x = factorize(up, upper=True, pattern_owner=owner).solve(b)  # released on collection
+    x2 = factorize(up2, upper=True, pattern_owner=owner).solve(b)
+    assert [p for p in seen if p != 33] == [12, 0, 22, 0]  # analysis once, factors freed
+    np.testing.assert_allclose(x2, factorize(up2, upper=True).solve(b), rtol=1e-13, atol=0)
+    assert np.linalg.norm(K @ x - b) <= 1e-11 * np.linalg.norm(b) * np.linalg.norm(x)
+    # a factorisation still in use is never refactorised under its owner's feet
+    first = factorize(up, upper=True, pattern_owner=owner)
+    second = factorize(up2, upper=True, pattern_owner=owner)
+    np.testing.assert_allclose(first.solve(b), x, rtol=1e-13, atol=0)
+    np.testing.assert_allclose(second.solve(b), x2, rtol=1e-13, atol=0)
+    del first, second
+    # the owner's maps dropped: the kept analysis goes with them
+    del owner
+    assert "last" not in ls._ANALYSES
