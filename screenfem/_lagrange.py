@@ -121,6 +121,17 @@ class ElementTriPk(ElementH1):
         return phi, dphi
 
 
+    def lbasis_all(self, X):
+        """All N basis functions at once: values (N, ...) and gradients (N, 2, ...)."""
+        X = np.asarray(X, dtype=float)
+        vals, dvals = _tables(X, self.maxdeg)
+        m = self._multi
+        (p0, p1, p2), (d0, d1, d2) = ([t[c, m[:, c]] for c in range(3)] for t in (vals, dvals))
+        p12 = p1 * p2
+        g0 = d0 * p12
+        return p0 * p12, np.stack([p0 * d1 * p2 - g0, p0 * p1 * d2 - g0], axis=1)
+
+
 class ElementTriP5(ElementTriPk, degree=5):
     """Piecewise quintic Lagrange element (21 nodes)."""
 

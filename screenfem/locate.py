@@ -17,20 +17,51 @@ _INSIDE_TOL = 1e-10  # in reference coordinates: points on shared edges are foun
 _OUTSIDE_TOL = 0.05
 
 
-def _newton(mapping, x, tind, diam, steps=30):
-    """Reference coordinates X (2, n) with F(X; tind) = x, or NaN where Newton fails."""
-    X = np.full((2, x.shape[1], 1), 1.0 / 3.0)
-    xx = x[:, :, None]
+def _basis(elem, X):
+    """Geometry basis values (Nb, n) and gradients (Nb, 2, n) at reference points X (2, n)."""
+    if hasattr(elem, "lbasis_all"):
+        return elem.lbasis_all(X)
+    parts = [elem.lbasis(X, i) for i in range(elem.doflocs.shape[0])]
+    return np.stack([p[0] for p in parts]), np.stack([p[1] for p in parts])
+
+
+def _newton(nodes, elem, x, tind, diam, steps=30):
+    """Reference coordinates X (2, n) with F(X; tind) = x, or NaN where Newton fails.
+
+    ``nodes`` (2, Nb, nelems) are the elements' geometry nodes. The map and its
+    Jacobian are evaluated for all points at once, each point stops when it has
+    converged, and Newton starts from the straight triangle's inverse. Through
+    scikit-fem's mapping (a loop over the Nb basis functions that hashes its
+    inputs, every point iterated to the slowest one's convergence) this took 1.2
+    of the 1.3 s of a P6 Richardson estimate at 2.2e4 DOFs; now the estimate
+    takes 0.25 s (measured).
+    """
+    c = nodes[:, :, tind]  # (2, Nb, n)
+    # start from the straight triangle's inverse (vertices are the first three nodes)
+    e1, e2, r0 = c[:, 1] - c[:, 0], c[:, 2] - c[:, 0], x - c[:, 0]
+    det = e1[0] * e2[1] - e1[1] * e2[0]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        X = np.stack([e2[1] * r0[0] - e2[0] * r0[1], e1[0] * r0[1] - e1[1] * r0[0]]) / det
+    X[:, ~np.isfinite(X).all(axis=0)] = 1.0 / 3.0
+    np.clip(X, -10.0, 10.0, out=X)
+    active = np.arange(x.shape[1])  # points still moving: most settle in 3–5 steps
     for _ in range(steps):
-        r = xx - mapping.F(X, tind)
-        dX = np.einsum("ijkl,jkl->ikl", mapping.invDF(X, tind), r)
-        X = X + dX
-        # Far-away candidates may wander off; keep X bounded so F stays finite.
-        np.clip(X, -10.0, 10.0, out=X)
-        if np.max(np.abs(dX)) < 1e-14:
+        if active.size == 0:
             break
-    X = X[:, :, 0]
-    resid = np.abs(xx - mapping.F(X[:, :, None], tind))[:, :, 0].max(axis=0)
+        ca, Xa = c[:, :, active], X[:, active]
+        phi, dphi = _basis(elem, Xa)
+        r = x[:, active] - np.einsum("dbn,bn->dn", ca, phi)
+        J = np.einsum("dbn,bjn->djn", ca, dphi)  # (2, 2, n)
+        det = J[0, 0] * J[1, 1] - J[0, 1] * J[1, 0]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            dX = np.stack([J[1, 1] * r[0] - J[0, 1] * r[1],
+                           J[0, 0] * r[1] - J[1, 0] * r[0]]) / det
+        dX[:, ~np.isfinite(dX).all(axis=0)] = 0.0
+        # Far-away candidates may wander off; keep X bounded so F stays finite.
+        X[:, active] = np.clip(Xa + dX, -10.0, 10.0)
+        active = active[~(np.max(np.abs(dX), axis=0) < 1e-14)]
+    phi, _ = _basis(elem, X)
+    resid = np.abs(x - np.einsum("dbn,bn->dn", c, phi)).max(axis=0)
     X[:, ~(resid < 1e-10 * diam)] = np.nan
     return X
 
@@ -69,7 +100,8 @@ def locate(mesh, x, *, candidates: int = 12):
     x = np.asarray(x, dtype=float)
     if x.ndim != 2 or x.shape[0] != 2:
         raise ValueError(f"x must have shape (2, n), got {x.shape}")
-    mapping = mesh._mapping()
+    elem = mesh.elem()
+    nodes = mesh.doflocs[:, mesh.dofs.element_dofs]  # (2, Nb, nelems)
     corners = mesh.p[:, mesh.t]  # (2, 3, nelems)
     centroids = corners.mean(axis=1)
     diam = np.ptp(corners, axis=1).max(axis=0)
@@ -99,7 +131,7 @@ def locate(mesh, x, *, candidates: int = 12):
         if todo.size == 0:
             break
         cand = near[:, j]
-        record(todo, cand, _newton(mapping, x[:, todo], cand, diam[cand]))
+        record(todo, cand, _newton(nodes, elem, x[:, todo], cand, diam[cand]))
         keep = ~(best[todo] <= _INSIDE_TOL)
         todo, near = todo[keep], near[keep]
     # Points just outside a curved boundary are settled by their nearest elements;
@@ -112,7 +144,7 @@ def locate(mesh, x, *, candidates: int = 12):
         _, near = tree.query(x[:, todo].T, k=kk)
         near = near.reshape(todo.size, kk)[:, k:]
         pts, cand = np.repeat(todo, near.shape[1]), near.ravel()
-        Xc = _newton(mapping, x[:, pts], cand, diam[cand])
+        Xc = _newton(nodes, elem, x[:, pts], cand, diam[cand])
         j = np.argmin(_outside(Xc).reshape(near.shape), axis=1)  # best candidate per point
         pick = np.arange(todo.size) * near.shape[1] + j
         record(todo, cand[pick], Xc[:, pick])

@@ -588,14 +588,27 @@ def _degree_for(tol: float, kappa_tilde: float, oscillatory: bool = True) -> int
     1e-3, P2 took 316 s (1.1e6 DOFs, error 5.9e-4, one refinement), P3 286 s
     (7.8e5 DOFs, 2.9e-4), P4 493 s (1.4e6 DOFs, 3.2e-5), measured.
 
-    P6 from tol ≤ 1e-6 on: ``solve(tol=)`` end to end on the ring (r_in = 0.1,
-    κ̃ = 6.2, 2 shared cores) took at 1e-6 P3 36–42 s, P4 8.4–9.1 s, P6 6.9–7.5 s;
-    at 1e-8 P4 100 s, P5 50 s, P6 21 s; at 1e-9 P4 335 s, P5 127 s, P6 58 s.
+    ``solve(tol=)`` end to end at κ̃ = 6.2 (one thread; seconds for P3 / P4 /
+    P5 / P6 forced, ring r_in = 0.1, then the paper scene r_in = 0.0083):
+
+    ========  =============================  =============================
+    tol       ring                           paper scene
+    ========  =============================  =============================
+    1e-4      0.13 / 0.14 / 0.25 / 0.46
+    1e-5      0.64 / 0.14* / 0.23 / 0.45     1.83 / 0.83 / 0.43 / 0.81
+    1e-6      3.19 / 0.59 / 0.23 / 0.40      – / 1.61 / 0.43 / 0.77
+    1e-7      – / 1.09 / 0.73 / 0.39         – / 2.08 / 1.82 / 0.78
+    1e-8      – / 5.42 / 1.40 / 1.02         – / 11.14 / 3.58 / 2.39
+    1e-9      – / 14.68 / 2.23* / 1.68
+    ========  =============================  =============================
+
+    (* stopped just above the tolerance: the Richardson estimate of a
+    pre-asymptotic mesh was optimistic.) Hence P3 down to 1e-4, P5 down to
+    1e-6, P6 below; P2 from 1e-3 up (P2 / P3 0.18 / 0.15 s there).
     """
-    k = 2 if tol >= 1e-3 else 3 if tol > 1e-6 else 6
     if kappa_tilde > 30:
-        return 4 if oscillatory else max(k, 3)
-    return k
+        return 4 if oscillatory else (3 if tol > 1e-6 else 6)
+    return 2 if tol >= 1e-3 else 3 if tol >= 1e-4 else 5 if tol >= 1e-6 else 6
 
 
 def _elements_per_wavelength(k: int) -> float:

@@ -24,7 +24,7 @@ SLOW = [
         strict=True, reason="tol met (1.4e-4) but the Richardson estimate is 5.2x pessimistic: "
                             "the 2h mesh is pre-asymptotic at the 1e-4 grain")),   # tiny grain
     (0.1, 1e3, True, 1e-3),     # κ̃ = 1e3: layer of width 1e-3 r_out
-    (0.1, 1e4, True, 1e-3),     # κ̃ = 1e4: 1e-4 r_out (~5 min, 1.1e6 DOFs)
+    (0.1, 1e4, True, 1e-3),     # κ̃ = 1e4: 1e-4 r_out (~100 s, 7.8e5 DOFs)
     (0.1, 25.0, False, 1e-3),   # pollution regime
 ]
 
@@ -68,7 +68,7 @@ def test_tol_validation():
 @pytest.mark.slow
 def test_tol_met_at_kappa_tilde_100():
     """Pollution at κ̃ = 100 (16 wavelengths across the annulus): tol is met (P4,
-    733 880 DOFs, true 2.3e-5 ≤ 1e-3, 4.9 GiB, 170 s, measured).  The Richardson
+    733 880 DOFs, true 2.3e-5 ≤ 1e-3, 5.3 GiB, 39 s, measured).  The Richardson
     estimate stays on the safe side but is 13× pessimistic: its 2h mesh has 2.5
     elements per wavelength, still pre-asymptotic for the pollution term."""
     sol, true = _case(0.1, 100.0, False, 1e-3)
