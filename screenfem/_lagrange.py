@@ -29,7 +29,8 @@ import numpy as np
 from skfem.element.element_h1 import ElementH1
 from skfem.refdom import RefTri
 
-__all__ = ["ElementTriP5", "ElementTriP6", "ElementTriPk", "lagrange_triangle", "lattice"]
+__all__ = ["ElementTriP5", "ElementTriP6", "ElementTriPk", "all_basis", "lagrange_triangle",
+           "lattice"]
 
 
 def lattice(k: int) -> np.ndarray:
@@ -113,13 +114,7 @@ class ElementTriPk(ElementH1):
         if not 0 <= i < len(self._multi):
             self._index_error()
         (p0, d0), (p1, d1), (p2, d2) = self._factors(X, self._multi[i])
-        p12 = p1 * p2
-        phi = p0 * p12
-        # ∂/∂x = ∂/∂λ₁ − ∂/∂λ₀, ∂/∂y = ∂/∂λ₂ − ∂/∂λ₀
-        g0 = d0 * p12
-        dphi = np.array([p0 * d1 * p2 - g0, p0 * p1 * d2 - g0])
-        return phi, dphi
-
+        return _product(p0, p1, p2, d0, d1, d2, axis=0)
 
     def lbasis_all(self, X):
         """All N basis functions at once: values (N, ...) and gradients (N, 2, ...)."""
@@ -127,9 +122,24 @@ class ElementTriPk(ElementH1):
         vals, dvals = _tables(X, self.maxdeg)
         m = self._multi
         (p0, p1, p2), (d0, d1, d2) = ([t[c, m[:, c]] for c in range(3)] for t in (vals, dvals))
-        p12 = p1 * p2
-        g0 = d0 * p12
-        return p0 * p12, np.stack([p0 * d1 * p2 - g0, p0 * p1 * d2 - g0], axis=1)
+        return _product(p0, p1, p2, d0, d1, d2, axis=1)
+
+
+def _product(p0, p1, p2, d0, d1, d2, axis):
+    """φ = p0·p1·p2 and ∇φ from the three factors and their λ-derivatives; the
+    gradient's two components are stacked along ``axis``."""
+    p12 = p1 * p2
+    g0 = d0 * p12  # ∂/∂x = ∂/∂λ₁ − ∂/∂λ₀, ∂/∂y = ∂/∂λ₂ − ∂/∂λ₀
+    return p0 * p12, np.stack([p0 * d1 * p2 - g0, p0 * p1 * d2 - g0], axis=axis)
+
+
+def all_basis(elem, X):
+    """Values (N, n) and gradients (N, 2, n) of all N basis functions of ``elem`` (ours or
+    scikit-fem's) at reference points X (2, n): in one pass where the element has one."""
+    if hasattr(elem, "lbasis_all"):
+        return elem.lbasis_all(X)
+    parts = [elem.lbasis(X, i) for i in range(elem.doflocs.shape[0])]
+    return np.stack([p[0] for p in parts]), np.stack([p[1] for p in parts])
 
 
 class ElementTriP5(ElementTriPk, degree=5):

@@ -29,6 +29,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
+from ._lagrange import all_basis
+
 __all__ = ["Operators", "assemble_load", "assemble_operators", "lagrange_element"]
 
 # Elements per chunk in the local contraction: bounds the temporary memory
@@ -109,7 +111,7 @@ class _MemoMapping:
         last = self._last
         if last is None or last[0] is not X:
             nodes = m.mesh.doflocs[:, m.mesh.dofs.element_dofs]  # (2, Nb, nelems)
-            dphi = np.stack([m.elem.lbasis(X, i)[1] for i in range(nodes.shape[1])])  # (Nb, 2, nq)
+            dphi = all_basis(m.elem, X)[1]  # (Nb, 2, nq)
             J = np.empty((2, 2, nodes.shape[2], X.shape[1]))
             for i in range(2):
                 for j in range(2):

@@ -71,6 +71,7 @@ class _Analysed:
     def __init__(self, solver, owner, shape, nnz):
         self.solver, self.owner = solver, weakref.ref(owner, self._owner_gone)
         self.shape, self.nnz, self.busy = shape, nnz, False
+        self._A = None  # the matrix of the factorisation in use (phase 0 needs its arrays)
 
     def _owner_gone(self, _ref):
         """The mesh's maps were dropped: no matrix can reuse this analysis any more."""
@@ -201,8 +202,7 @@ def factorize(K, *, backend: str | None = None, symmetric: bool | None = None,
     new pattern replaces it.
     """
     name = backend or available_backends()[0]
-    makers = {"pardiso": _pardiso, "superlu": _superlu}
-    if name not in makers or name not in available_backends():
+    if name not in available_backends():
         raise ValueError(f"backend must be one of {available_backends()}, got {name!r}")
     if upper:
         symmetric = True

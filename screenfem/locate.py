@@ -8,6 +8,8 @@ reference coordinates fall inside the reference triangle wins.
 
 import numpy as np
 
+from ._lagrange import all_basis as _basis
+
 __all__ = ["locate"]
 
 _INSIDE_TOL = 1e-10  # in reference coordinates: points on shared edges are found in either element
@@ -15,14 +17,6 @@ _INSIDE_TOL = 1e-10  # in reference coordinates: points on shared edges are foun
 # a curved boundary (by O(h³)); they are evaluated by extrapolation from the
 # nearest element if they are at most this far outside it, in reference coordinates.
 _OUTSIDE_TOL = 0.05
-
-
-def _basis(elem, X):
-    """Geometry basis values (Nb, n) and gradients (Nb, 2, n) at reference points X (2, n)."""
-    if hasattr(elem, "lbasis_all"):
-        return elem.lbasis_all(X)
-    parts = [elem.lbasis(X, i) for i in range(elem.doflocs.shape[0])]
-    return np.stack([p[0] for p in parts]), np.stack([p[1] for p in parts])
 
 
 def _newton(nodes, elem, x, tind, diam, steps=30):

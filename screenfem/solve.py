@@ -448,9 +448,7 @@ def solve(
         if h is None:
             raise ValueError("give either h (element size, length) or tol (relative L2 error)")
         degree = 2 if degree is None else check_degree(degree)
-        if grading is None:
-            grading = LAYER_GRADING if layer else grading_for(degree)
-        spec = MeshSpec(h, grading, layer)
+        spec = MeshSpec(h, _default_grading(grading, degree, layer), layer)
         return _solve_fixed(geometry, spec, degree, estimate_error=estimate_error, **kw)
     tol = check_finite("tol", tol)
     if not 0.0 < tol < 0.1:
@@ -571,6 +569,15 @@ def _solve_fixed(geometry, spec, degree, *, lam, mu, mu_odd, d0, body_force, inn
 LAYER_GRADING = 1.0 / 3.0
 
 
+def _default_grading(grading, degree: int, layer: float = 0.0, kappa_size=None) -> float:
+    """``grading`` if given, else the one every mesh of this degree takes by default:
+    the layer's with a boundary layer, :func:`grading_for` otherwise (``kappa_size``
+    None: the degree-only law of fixed-h solves, which keeps one mesh whatever μ)."""
+    if grading is not None:
+        return grading
+    return LAYER_GRADING if layer else grading_for(degree, kappa_size)
+
+
 def _default_layer(geometry, mu, lam) -> float:
     if callable(mu) or not mu < 0:
         return 0.0
@@ -627,9 +634,7 @@ def _solve_to_tol(geometry, tol, degree, h, grading, layer, kw) -> Solution:
     mu, lam = kw["mu"], kw["lam"]
     kappa = 0.0 if callable(mu) else math.sqrt(abs(check_finite("mu", mu)) / (1.0 + lam))
     k = _degree_for(tol, kappa * size, not callable(mu) and mu > 0) if degree is None else degree
-    if grading is None:
-        grading = (LAYER_GRADING if layer else
-                   grading_for(k, None if callable(mu) else kappa * size))
+    grading = _default_grading(grading, k, layer, None if callable(mu) else kappa * size)
     if h is None:
         # a few elements per wavelength 2π/κ to start, never coarser than size/6:
         # the 2h comparison mesh must already be in the asymptotic range

@@ -66,9 +66,9 @@ def spectrum(geometry, *, lam: float, near: float, k: int = 6, degree: int = 2, 
     degree = check_degree(degree)
     if isinstance(k, bool) or not isinstance(k, int | np.integer) or k < 1:
         raise ValueError(f"k must be an integer >= 1, got {k!r}")
-    from .meshing import MeshSpec, grading_for
+    from .meshing import MeshSpec
 
-    spec = MeshSpec(h, grading_for(degree) if grading is None else grading)
+    spec = MeshSpec(h, solve_mod._default_grading(grading, degree))
     ops = solve_mod._operators(geometry, spec, degree)
     n = ops.n
     fixed = solve_mod.dirichlet_dofs(ops.basis)
