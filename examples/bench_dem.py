@@ -30,6 +30,7 @@ import time
 
 import numpy as np
 
+from screenfem._machine import machine_info
 from screenfem.dem.bench import bench_configuration, bench_system, jammed_configuration
 from screenfem.dem.params import ContactLaw
 
@@ -235,7 +236,8 @@ def main(argv: list[str] | None = None) -> int:
     result = {"threads": list(threads), "rows": rows, "lammps": use_lammps,
               "configuration": "jammed" if args.jammed else "lattice",
               "repeats": args.repeats, "cpu_count": os.cpu_count(),
-              "load_average": list(os.getloadavg()) if hasattr(os, "getloadavg") else None}
+              "load_average": list(os.getloadavg()) if hasattr(os, "getloadavg") else None,
+              "machine": machine_info()}
     if use_lammps:
         result["kinetic_check"] = kinetic_check(jammed=args.jammed, cache=args.cache)
         kc = result["kinetic_check"]

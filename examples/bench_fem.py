@@ -82,6 +82,7 @@ if __name__ == "__main__":
 import numpy as np  # noqa: E402
 
 import screenfem as sf  # noqa: E402
+from screenfem._machine import machine_info  # noqa: E402
 
 SCENES = {"ring": (0.1, 1.0), "paper": (0.0083, 1.0)}
 LAM, KAPPA_TILDE = 3.0, 6.2
@@ -528,7 +529,7 @@ def bench_scene(scene, *, use_ngsolve, repeats, profile, threads=1, solvers=True
         c.close()
     return dict(scene=scene, r_in=r_in, r_out=r_out, lam=LAM, kappa_tilde=KAPPA_TILDE, repeats=repeats,
                 cpu_count=os.cpu_count(), threads=threads, python=sys.version.split()[0],
-                peak_rss_mb=_peak_rss_mb(),
+                machine=machine_info(), peak_rss_mb=_peak_rss_mb(),
                 ngsolve=dict(inverse="sparsecholesky", condense=True, mesh="RestrictH-graded, generated at "
                              "h0 in (0.2, 0.4] and refined uniformly; Curve(p)") if use_ngsolve else None,
                 rates=rate_table, time_to=table, solvers=solver_rows, profiles=profiles,

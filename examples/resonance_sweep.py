@@ -50,7 +50,8 @@ def _counting(record):
 
 
 def sweep(name, geometry, mus):
-    ops = solve_mod._operators(geometry, MeshSpec(H), DEGREE)
+    # the mesh solve() itself uses for this degree and h (its default grading)
+    ops = solve_mod._operators(geometry, MeshSpec(H, solve_mod._default_grading(None, DEGREE)), DEGREE)
     fixed = solve_mod.dirichlet_dofs(ops.basis)
     free = np.setdiff1d(np.arange(2 * ops.n), np.concatenate([fixed, fixed + ops.n]))
     K0 = ops.stiffness(LAM, 0.0)[free][:, free].tocsc()

@@ -278,9 +278,12 @@ def _nearest_eigenvalue(lu, m_apply, mu, size, fixed=None, block=4, max_iters=10
 
     The block holds two pairs: the non-radial eigenvalues are double. Over 82
     values of μ from 15 to 600 on the ring and a perturbed container (P3), against
-    scipy's eigsh (``examples/resonance_sweep.py``): block 4 met the bound every
-    time (worst 1.0e-2 of the distance) in 244 block solves; block 2 took 277
-    (worst 5e-2), block 1 319 and stopped 74 % off once. The sharper bound
+    scipy's eigsh on the same mesh (``examples/resonance_sweep.py``): block 4 met
+    the bound every time (worst 1.3e-2 of the distance) in 244 block solves; block 2
+    took 277 (worst 4.9e-2; 25–30 % less time on a machine where a 4-column
+    back-substitution costs 2.3 single ones, with a quarter of block 4's margin);
+    block 1 took 315 and ended outside the bound 3 times, once on an eigenvalue
+    2.1 distances off. The sharper bound
     ‖r‖²/gap, with the gap taken from the Ritz values, saved 10 % of the solves
     but was off by up to 8e-2 with block 4 and by twice the distance with
     blocks 1 and 2: not used.

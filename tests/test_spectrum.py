@@ -115,3 +115,9 @@ def test_resonance_sweep_example_meets_the_bound():
     rows = ex.sweep("ring", ex.GEOMETRIES["ring"], np.geomspace(15.0, 600.0, 5))
     assert len(rows) == 5 and all(r["solves"] >= 2 for r in rows)
     assert max(r["error_of_distance"] for r in rows) <= 0.1
+    # the sweep's reference must be the eigenvalues of the mesh solve() uses: against
+    # the r_out/3-graded mesh of the session before the per-degree grading, these two
+    # points of the perturbed container came out 0.32 and 0.19 distances off
+    mus = [15 * 40 ** (i / 40) for i in (32, 35)]
+    rows = ex.sweep("perturbed", ex.GEOMETRIES["perturbed"], mus)
+    assert max(r["error_of_distance"] for r in rows) <= 0.1
