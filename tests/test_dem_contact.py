@@ -146,3 +146,76 @@ def test_history_survives_rebuilds():
     assert ha.keys() == hb.keys()
     for key in hb:
         np.testing.assert_allclose(ha[key], hb[key], rtol=1e-8, atol=1e-14)
+
+
+def _sliding_cluster(seed=5, n=80):
+    """Overlapping disks in free space, fast and spinning, low friction: many contacts slide."""
+    from screenfem.dem import random_packing
+
+    law = ContactLaw(mu=0.1)
+    p = random_packing(n, packing_fraction=0.45, seed=seed)
+    s = DiskSystem(p.positions, p.radii * 1.1, None, law, NUM)
+    rng = np.random.default_rng(seed)  # fixed seed: velocities, spins, loads
+    s.set_velocities(rng.normal(0, 0.5, (n, 2)), rng.normal(0, 3.0, n))
+    s.run(40)  # histories built up; lists current
+    return s, rng
+
+
+def _pair_rows_on_copy(s, k):
+    """Forces, torques and advanced histories of the scalar pair_rows on copies of s's state."""
+    frc, trq, xi = s.frc.copy(), s.trq.copy(), s.nb_xi.copy()
+    ext = k.has_external(s.f_ext, s.t_ext)
+    st = k.pair_rows(0, s.n, s.pos, s.vel, s.omg, s.rad, frc, trq, s.f_ext, s.t_ext, s.nb_start,
+                     s.nb_j, xi, s.nb_rm, s.w_xi, s.law_array, s.dt, True, ext)
+    return st, frc, trq, xi
+
+
+@pytest.mark.parametrize("loads", [False, True])
+def test_serial_force_pass_matches_pair_rows(loads):
+    # the three-sweep force pass of every MD/FIRE step (vectorised law on packed
+    # touching pairs) against the direct per-pair loop it replaced
+    from screenfem.dem._lazy import kernels
+
+    k = kernels()
+    s, rng = _sliding_cluster()
+    if loads:
+        s.f_ext[:] = rng.normal(0, 1.0, s.f_ext.shape)
+        s.t_ext[:] = rng.normal(0, 0.1, s.t_ext.shape)
+    particles, nlist, wall = s._tuples()
+    k._prepare(particles, nlist, wall)
+    st_ref, frc, trq, xi = _pair_rows_on_copy(s, k)
+    st = k._forces_all(particles, nlist, wall, s.law_array, s.dt, True, loads)
+    assert st == st_ref == 0
+    net = s.contacts()
+    ft = np.hypot(net.pair_forces[:, 1], net.pair_forces[:, 2])
+    sliding = np.isclose(ft, 0.1 * np.abs(net.pair_forces[:, 0]), rtol=1e-9)
+    assert sliding.sum() >= 5 and (~sliding).sum() >= 5  # both Coulomb branches taken
+    # the same operations in the same order; only which products LLVM fuses into
+    # FMAs differs between the vector and the scalar code (a few ulp)
+    for got, ref in ((s.frc, frc), (s.trq, trq), (s.nb_xi, xi)):
+        np.testing.assert_allclose(got, ref, rtol=0, atol=1e-14 * np.abs(ref).max())
+    assert np.array_equal(s.nb_xi == 0, xi == 0)  # the same contacts reset
+
+
+def test_serial_force_pass_falls_back_when_contacts_overflow_its_buffers():
+    from screenfem.dem._lazy import kernels
+
+    k = kernels()
+    s, _ = _sliding_cluster()
+    s.touching = np.zeros(3, dtype=np.int32)  # room for 3 touching pairs only
+    particles, nlist, wall = s._tuples()
+    k._prepare(particles, nlist, wall)
+    st_ref, frc, trq, xi = _pair_rows_on_copy(s, k)
+    assert k._forces_all(particles, nlist, wall, s.law_array, s.dt, True, False) == st_ref
+    np.testing.assert_array_equal(s.frc, frc)
+    np.testing.assert_array_equal(s.trq, trq)  # pair_rows itself: bit for bit
+    np.testing.assert_array_equal(s.nb_xi, xi)
+
+
+def test_mirrored_kernel_constants():
+    from screenfem.dem import _kernels_contact as kc
+    from screenfem.dem import system
+
+    assert (system._PAIR_IN, system._PAIR_OUT) == (kc.PAIR_IN, kc.PAIR_OUT)
+    assert (system._OK, system._NB_OVERFLOW, system._WALL_OVERFLOW, system._BLOWUP) == (
+        kc.STATUS_OK, kc.STATUS_NEIGHBOR_OVERFLOW, kc.STATUS_WALL_OVERFLOW, kc.STATUS_BLOWUP)

@@ -62,12 +62,15 @@ def kinetic_energy(vel, omg, mass, inertia):
 #   particles = (pos, vel, omg, rad, mass, inertia, frc, trq, f_ext, t_ext, ids, w_xi, x_ref)
 #   nlist     = (nb_start, nb_j, nb_xi, old_start, old_j, old_xi,
 #                grid, cell_rank, cell_start, order, itmp, ftmp, counters, nb_rm,
-#                bounds, cross_start, cross, spill, wc_bounds, stat)
+#                bounds, cross_start, cross, spill, wc_bounds, stat, nb_i, touching,
+#                pair_in, pair_out)
 #   wall      = (kind_and_count, wall_geom, wc_idx, wc_start, wc_seg, segs,
 #                seg_cell_start, seg_cell)
 # counters = int64[4]: (pairs needed, wall entries needed, rebuilds, unused);
 # kind_and_count = int64[2]: (wall kind, number of wall candidates).
-# nb_rm (cap, 2): pair constants (R_eff, m_eff), see pair_constants.
+# nb_rm (cap, 2): pair constants (R_eff, m_eff), nb_i (cap,) int32 the row of each
+# pair, see pair_constants; touching (P,) int32, pair_in (PAIR_IN, P),
+# pair_out (PAIR_OUT, P), P ≤ 4N + 16: buffers of the serial force pass (compute_forces).
 # Threads: T = len(bounds) − 1 chunks of rows (see make_chunks); T = 1 is the
 # serial path.  With T > 1 each chunk computes its rows' pair forces into its
 # own disks and spills the reactions on later chunks' disks into spill[k];
@@ -83,7 +86,8 @@ def _rebuild_all(particles, nlist, wall, skin):
     pos, vel, omg, rad, mass, inertia, frc, trq, f_ext, t_ext, ids, w_xi, x_ref = particles
     (nb_start, nb_j, nb_xi, old_start, old_j, old_xi,
      grid, cell_rank, cell_start, order, itmp, ftmp, counters, nb_rm,
-     bounds, cross_start, cross, spill, wc_bounds, stat) = nlist
+     bounds, cross_start, cross, spill, wc_bounds, stat, nb_i, touching, pair_in,
+     pair_out) = nlist
     kind_and_count, wall_geom, wc_idx, wc_start, wc_seg, segs, seg_cell_start, seg_cell = wall
     st, k, nc, m = rebuild(pos, vel, omg, rad, mass, inertia, frc, trq, f_ext, t_ext, ids, w_xi,
                            x_ref, nb_start, nb_j, nb_xi, old_start, old_j, old_xi,
@@ -95,7 +99,7 @@ def _rebuild_all(particles, nlist, wall, skin):
     counters[2] += 1
     kind_and_count[1] = nc
     if st == STATUS_OK:
-        pair_constants(nb_start, nb_j, rad, mass, nb_rm)
+        pair_constants(nb_start, nb_j, rad, mass, nb_rm, nb_i)
         if bounds.shape[0] > 2:
             make_chunks(nb_start, nb_j, wc_idx, nc, bounds, cross_start, cross, wc_bounds)
     return st
@@ -106,7 +110,7 @@ def _prepare(particles, nlist, wall):
     """Pair constants and chunks of the current list (on entry to a stepping loop)."""
     rad, mass = particles[3], particles[4]
     nb_start, nb_j, nb_rm = nlist[0], nlist[1], nlist[13]
-    pair_constants(nb_start, nb_j, rad, mass, nb_rm)
+    pair_constants(nb_start, nb_j, rad, mass, nb_rm, nlist[20])
     if nlist[14].shape[0] > 2:
         make_chunks(nb_start, nb_j, wall[2], wall[0][1], nlist[14], nlist[15], nlist[16],
                     nlist[18])
@@ -120,7 +124,7 @@ def _forces_all(particles, nlist, wall, law, dt, update, ext):
     return compute_forces(pos, vel, omg, rad, mass, frc, trq, f_ext, t_ext,
                           nb_start, nb_j, nb_xi, nb_rm, kind_and_count[0], wall_geom,
                           kind_and_count[1], wc_idx, wc_start, wc_seg, segs, w_xi, law, dt,
-                          update, ext)
+                          update, ext, nlist[20], nlist[21], nlist[22], nlist[23])
 
 
 @njit(cache=True)

@@ -52,7 +52,7 @@ FS_DT, FS_ALPHA, FS_NPOS, FS_NNEG, FS_STEPS = range(5)
 _FAST = {"contract"}
 
 
-@njit(cache=True, fastmath=_FAST, error_model="numpy")
+@njit(cache=True, fastmath=_FAST, error_model="numpy", inline="always")
 def contact(nx, ny, delta, reff, meff, vrx, vry, wsum, xix, xiy, dt, kn, kt, gn, xgt, mu, update):
     """Hertz–Mindlin force on body i; returns (F_n, F_tx, F_ty, xi_x, xi_y).
 
@@ -61,6 +61,10 @@ def contact(nx, ny, delta, reff, meff, vrx, vry, wsum, xix, xiy, dt, kn, kt, gn,
     advanced by one step ``dt``.  A zero-gap contact (a = 0) has zero normal
     and tangential stiffness; the history is then reset instead of being
     divided by k_t·a (the NaN of LAMMPS's plain ``mindlin``).
+
+    Every condition is a select (both sides evaluated, the divisions and
+    roots of an unused side are discarded), so that :func:`pair_law`, which
+    calls this in its loop, vectorises.
     """
     a = math.sqrt(reff * delta)
     vn = vrx * nx + vry * ny
@@ -70,16 +74,16 @@ def contact(nx, ny, delta, reff, meff, vrx, vry, wsum, xix, xiy, dt, kn, kt, gn,
     vtx = vrx - vn * nx + wsum * ny
     vty = vry - vn * ny - wsum * nx
     if update:
+        # rigid rotation of the contact frame: project, keep the magnitude
         rsh = xix * nx + xiy * ny
-        if rsh != 0.0:
-            # rigid rotation of the contact frame: project, keep the magnitude
-            mag2 = xix * xix + xiy * xiy
-            xix -= rsh * nx
-            xiy -= rsh * ny
-            pm2 = xix * xix + xiy * xiy
-            s = math.sqrt(mag2 / pm2) if pm2 > 0.0 else 0.0
-            xix *= s
-            xiy *= s
+        mag2 = xix * xix + xiy * xiy
+        px = xix - rsh * nx
+        py = xiy - rsh * ny
+        pm2 = px * px + py * py
+        s = math.sqrt(mag2 / pm2)
+        s = s if pm2 > 0.0 else 0.0
+        xix = px * s if rsh != 0.0 else xix
+        xiy = py * s if rsh != 0.0 else xiy
         xix += vtx * dt
         xiy += vty * dt
     ka = kt * a
@@ -88,18 +92,17 @@ def contact(nx, ny, delta, reff, meff, vrx, vry, wsum, xix, xiy, dt, kn, kt, gn,
     fty = -ka * xiy - etat * vty
     fcrit = mu * abs(fn)
     ft2 = ftx * ftx + fty * fty
-    if ft2 > fcrit * fcrit:
-        s = fcrit / math.sqrt(ft2)
-        ftx *= s
-        fty *= s
-        if update:
-            # sliding: the spring is reset to the Coulomb limit
-            if ka > 0.0:
-                xix = -(ftx + etat * vtx) / ka
-                xiy = -(fty + etat * vty) / ka
-            else:
-                xix = 0.0
-                xiy = 0.0
+    slide = ft2 > fcrit * fcrit
+    s = fcrit / math.sqrt(ft2)
+    s = s if slide else 1.0
+    ftx *= s
+    fty *= s
+    if update:
+        # sliding: the spring is reset to the Coulomb limit
+        zx = -(ftx + etat * vtx) / ka
+        zy = -(fty + etat * vty) / ka
+        xix = (zx if ka > 0.0 else 0.0) if slide else xix
+        xiy = (zy if ka > 0.0 else 0.0) if slide else xiy
     return fn, ftx, fty, xix, xiy
 
 
@@ -139,9 +142,10 @@ def has_external(f_ext, t_ext):
 
 
 @njit(cache=True, error_model="numpy")
-def pair_constants(nb_start, nb_j, rad, mass, nb_rm):
+def pair_constants(nb_start, nb_j, rad, mass, nb_rm, nb_i):
     """``nb_rm[k]`` = (R_eff, m_eff) of listed pair k, the same expressions as
-    :func:`contact_stats` uses, so that the force loop divides less."""
+    :func:`contact_stats` uses, so that the force loop divides less, and
+    ``nb_i[k]`` = its row (disk i)."""
     n = rad.shape[0]
     for i in range(n):
         ri = rad[i]
@@ -152,6 +156,155 @@ def pair_constants(nb_start, nb_j, rad, mass, nb_rm):
             mj = mass[j]
             nb_rm[k, 0] = ri * rj / (ri + rj)
             nb_rm[k, 1] = mi * mj / (mi + mj)
+            nb_i[k] = i
+
+
+# ---------------------------------------------------------------------------
+# The serial force pass with history update, in three sweeps: pair_gather
+# packs the touching pairs into contiguous records (and resets the history of
+# the others), pair_law applies the contact law to the records (LLVM turns it
+# into 4-wide AVX2 code), pair_scatter writes the histories back and sums the
+# forces onto the disks in the order of pair_rows. LLVM did not vectorise the
+# law while it read the disks through the indices i, j (no gathers), nor
+# while its outputs were stored under a condition; on flat records with
+# unconditional stores it does (one contact law, :func:`contact`, serves both:
+# written with selects, it is inlined and vectorised). Results agree with
+# pair_rows to a few ulp (which products are fused into FMAs differs between
+# vector and scalar code). Measured per listed pair on a
+# jammed packing of 16000 disks, all touching: 52–65 ns (pair_rows) against
+# 36 ns (the three sweeps); packing only the touching pairs keeps lists with
+# few contacts (the hot lattice of bench_dem) from paying the law for the others.
+# ---------------------------------------------------------------------------
+#: Fields of a record of pair_gather / pair_law (rows of ``pin``): dx, dy, r_i,
+#: r_j, v_x, v_y, r_i ω_i + r_j ω_j, m_eff, ξ_x, ξ_y (R_eff is recomputed from
+#: r_i, r_j in the law: one stream less, 32 → 28 ns per disk at N = 16000). One
+#: row per field (not one record per row): interleaved records of 11 or 12
+#: doubles were not vectorised.
+PAIR_IN = 10
+#: Fields of a result of pair_law (rows of ``pout``): F_x, F_y, lever_i·z,
+#: lever_j·z, ξ_x, ξ_y.
+PAIR_OUT = 6
+
+
+@njit(cache=True)
+def pair_gather(nb_i, nb_j, nb_xi, nb_rm, pos, vel, omg, rad, touching, pin):
+    """Records of the listed pairs whose disks touch (in list order); returns their
+    number, or −1 if they do not fit in the buffers (then nothing but the zeroed
+    histories has changed).
+
+    ``touching[c]`` = the list index k of record c; the history of a pair that
+    does not touch is zeroed here (as in :func:`pair_rows`).
+    """
+    c = 0
+    cap = touching.shape[0]
+    for k in range(nb_i.shape[0]):
+        i = nb_i[k]
+        j = nb_j[k]
+        dx = pos[i, 0] - pos[j, 0]
+        dy = pos[i, 1] - pos[j, 1]
+        ri = rad[i]
+        rj = rad[j]
+        rs = ri + rj
+        if dx * dx + dy * dy >= rs * rs:
+            nb_xi[k, 0] = 0.0
+            nb_xi[k, 1] = 0.0
+            continue
+        if c == cap:
+            return -1
+        pin[0, c] = dx
+        pin[1, c] = dy
+        pin[2, c] = ri
+        pin[3, c] = rj
+        pin[4, c] = vel[i, 0] - vel[j, 0]
+        pin[5, c] = vel[i, 1] - vel[j, 1]
+        pin[6, c] = ri * omg[i] + rj * omg[j]
+        pin[7, c] = nb_rm[k, 1]
+        pin[8, c] = nb_xi[k, 0]
+        pin[9, c] = nb_xi[k, 1]
+        touching[c] = k
+        c += 1
+    return c
+
+
+@njit(cache=True, fastmath=_FAST, error_model="numpy")
+def pair_law(nc, pin, pout, kn, kt, gn, xgt, mu, olim, dt):
+    """:func:`contact` with ``update`` on the ``nc`` records of :func:`pair_gather`;
+    returns the number of blown-up contacts.
+
+    ``pout[:, c]`` = (F_x, F_y, lever_i·z, lever_j·z, ξ_x, ξ_y) of record c:
+    the force on disk i, the torque arms times z = n × F_t (lever = r − δ/2)
+    and the advanced history.
+    """
+    nbad = 0
+    for c in range(nc):
+        dx = pin[0, c]
+        dy = pin[1, c]
+        ri = pin[2, c]
+        rj = pin[3, c]
+        r = math.sqrt(dx * dx + dy * dy)
+        delta = ri + rj - r
+        nbad += np.int64((r == 0.0) | (delta > olim * min(ri, rj)))
+        inv = 1.0 / r
+        nx = dx * inv
+        ny = dy * inv
+        fn, ftx, fty, xix, xiy = contact(
+            nx, ny, delta, ri * rj / (ri + rj), pin[7, c], pin[4, c], pin[5, c], pin[6, c],
+            pin[8, c], pin[9, c], dt, kn, kt, gn, xgt, mu, True)
+        cz = nx * fty - ny * ftx
+        pout[0, c] = fn * nx + ftx
+        pout[1, c] = fn * ny + fty
+        pout[2, c] = (ri - 0.5 * delta) * cz
+        pout[3, c] = (rj - 0.5 * delta) * cz
+        pout[4, c] = xix
+        pout[5, c] = xiy
+    return nbad
+
+
+@njit(cache=True)
+def pair_scatter(nc, touching, nb_i, nb_j, nb_xi, pout, frc, trq, f_ext, t_ext, ext):
+    """frc/trq = external loads (zero unless ``ext``) + the forces of :func:`pair_law`,
+    summed in the order of :func:`pair_rows`; the histories written back."""
+    n = frc.shape[0]
+    for i in range(n):
+        if ext:
+            frc[i, 0] = f_ext[i, 0]
+            frc[i, 1] = f_ext[i, 1]
+            trq[i] = t_ext[i]
+        else:
+            frc[i, 0] = 0.0
+            frc[i, 1] = 0.0
+            trq[i] = 0.0
+    row = -1
+    fxi = 0.0
+    fyi = 0.0
+    ti = 0.0
+    for c in range(nc):
+        k = touching[c]
+        i = nb_i[k]
+        if i != row:
+            if row >= 0:  # the row's own sum goes on after all its pairs, as in pair_rows
+                frc[row, 0] += fxi
+                frc[row, 1] += fyi
+                trq[row] += ti
+            row = i
+            fxi = 0.0
+            fyi = 0.0
+            ti = 0.0
+        j = nb_j[k]
+        fx = pout[0, c]
+        fy = pout[1, c]
+        fxi += fx
+        fyi += fy
+        frc[j, 0] -= fx
+        frc[j, 1] -= fy
+        ti -= pout[2, c]
+        trq[j] -= pout[3, c]
+        nb_xi[k, 0] = pout[4, c]
+        nb_xi[k, 1] = pout[5, c]
+    if row >= 0:
+        frc[row, 0] += fxi
+        frc[row, 1] += fyi
+        trq[row] += ti
 
 
 # error_model="numpy": every division below is guarded, so the ZeroDivisionError
@@ -329,22 +482,39 @@ def wall_range(c0, c1, pos, vel, omg, rad, mass, frc, trq, wall_kind, wall_geom,
 @njit(cache=True)
 def compute_forces(pos, vel, omg, rad, mass, frc, trq, f_ext, t_ext,
                    nb_start, nb_j, nb_xi, nb_rm, wall_kind, wall_geom, wc_n, wc_idx, wc_start,
-                   wc_seg, segs, w_xi, law, dt, update, ext):
+                   wc_seg, segs, w_xi, law, dt, update, ext, nb_i, touching, pin, pout):
     """All contact and wall forces and torques, serially; returns a status code.
 
     ``frc`` (N, 2) and ``trq`` (N,) are overwritten, external loads included
     if ``ext`` (else they are taken as zero, see :func:`has_external`).
-    ``nb_rm`` holds the pair constants of :func:`pair_constants`.
+    ``nb_rm`` and ``nb_i`` hold the pair constants and rows of
+    :func:`pair_constants`; ``touching`` (P,) int32, ``pin`` (PAIR_IN, P) and
+    ``pout`` (PAIR_OUT, P) are the buffers of the three-sweep pass
+    (every MD and FIRE step: ``update``); a force evaluation that leaves the
+    history alone, or whose touching pairs outnumber the buffers (more than 4
+    per disk), takes :func:`pair_rows`.
     """
     n = pos.shape[0]
-    st = pair_rows(0, n, pos, vel, omg, rad, frc, trq, f_ext, t_ext, nb_start, nb_j, nb_xi,
-                   nb_rm, w_xi, law, dt, update, ext)
+    nc = -1
+    if update:
+        m = nb_start[n]
+        nc = pair_gather(nb_i[:m], nb_j, nb_xi, nb_rm, pos, vel, omg, rad, touching, pin)
+    if nc >= 0:
+        nbad = pair_law(nc, pin, pout, law[LAW_KN], law[LAW_KT], law[LAW_GN], law[LAW_XGT],
+                        law[LAW_MU], law[LAW_OVERLAP_LIMIT], dt)
+        pair_scatter(nc, touching, nb_i, nb_j, nb_xi, pout, frc, trq, f_ext, t_ext, ext)
+        st = STATUS_BLOWUP if nbad > 0 else STATUS_OK
+    else:
+        st = pair_rows(0, n, pos, vel, omg, rad, frc, trq, f_ext, t_ext, nb_start, nb_j, nb_xi,
+                       nb_rm, w_xi, law, dt, update, ext)
     sw = wall_range(0, wc_n, pos, vel, omg, rad, mass, frc, trq, wall_kind, wall_geom, wc_idx,
                     wc_start, wc_seg, segs, w_xi, law, dt, update)
     return st if st != STATUS_OK else sw
 
 
-@njit(cache=True)
+# error_model="numpy": contact (inlined) evaluates both sides of its selects,
+# divisions by zero included, and discards the unused one
+@njit(cache=True, error_model="numpy")
 def contact_stats(particles, nlist, wall, law, z, pairs, pair_f, wall_ids, wall_f):
     """Contact network and virial at the current state (history not advanced).
 

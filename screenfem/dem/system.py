@@ -24,6 +24,7 @@ __all__ = ["ContactNetwork", "DiskSystem", "FireResult"]
 # codes mirrored from _kernels, which must not be imported eagerly (numba)
 _OK, _NB_OVERFLOW, _WALL_OVERFLOW, _BLOWUP, _GRID, _STALLED, _CONVERGED = 0, 1, 2, 3, 4, 5, 10
 _WALL_NONE, _WALL_CIRCLE, _WALL_POLYGON = -1, 0, 1
+_PAIR_IN, _PAIR_OUT = 10, 6  # record sizes of the serial force pass (PAIR_IN, PAIR_OUT)
 _FIRE = FireParams()
 
 
@@ -172,6 +173,13 @@ class DiskSystem:
         self.old_j = np.zeros(cap, dtype=np.int32)
         self.old_xi = np.zeros((cap, 2))
         self.nb_rm = np.zeros((cap, 2))  # pair constants, recomputed on every kernel entry
+        self.nb_i = np.zeros(cap, dtype=np.int32)  # row of each pair, likewise
+        # buffers of the serial force pass (see _kernels_contact.compute_forces): room
+        # for 4 contacts per disk (a jammed packing has 2-2.5; more falls back)
+        pcap = min(cap, 4 * n + 16)
+        self.touching = np.zeros(pcap, dtype=np.int32)
+        self.pair_in = np.zeros((_PAIR_IN, pcap))
+        self.pair_out = np.zeros((_PAIR_OUT, pcap))
         self.threads = threads
         self.order = np.zeros(n, dtype=np.int64)
         self.itmp = np.zeros(n, dtype=np.int64)
@@ -276,7 +284,8 @@ class DiskSystem:
         nlist = (self.nb_start, self.nb_j, self.nb_xi, self.old_start, self.old_j, self.old_xi,
                  self.grid, self.cell_rank, self.cell_start, self.order, self.itmp, self.ftmp,
                  self.counters, self.nb_rm, self.par_bounds, self.par_cross_start,
-                 self.par_cross, self.par_spill, self.par_wc_bounds, self.par_stat)
+                 self.par_cross, self.par_spill, self.par_wc_bounds, self.par_stat, self.nb_i,
+                 self.touching, self.pair_in, self.pair_out)
         wall = (self.wall_state, self.wall_geom, self.wc_idx, self.wc_start, self.wc_seg,
                 self.segs, self.seg_cell_start, self.seg_cell)
         return particles, nlist, wall
