@@ -264,16 +264,12 @@ def pair_law(nc, pin, pout, kn, kt, gn, xgt, mu, olim, dt):
 def pair_scatter(nc, touching, nb_i, nb_j, nb_xi, pout, frc, trq, f_ext, t_ext, ext):
     """frc/trq = external loads (zero unless ``ext``) + the forces of :func:`pair_law`,
     summed in the order of :func:`pair_rows`; the histories written back."""
-    n = frc.shape[0]
-    for i in range(n):
-        if ext:
-            frc[i, 0] = f_ext[i, 0]
-            frc[i, 1] = f_ext[i, 1]
-            trq[i] = t_ext[i]
-        else:
-            frc[i, 0] = 0.0
-            frc[i, 1] = 0.0
-            trq[i] = 0.0
+    if ext:
+        frc[:] = f_ext
+        trq[:] = t_ext
+    else:
+        frc[:] = 0.0
+        trq[:] = 0.0
     row = -1
     fxi = 0.0
     fyi = 0.0
