@@ -281,7 +281,7 @@ def _nearest_eigenvalue(lu, m_apply, mu, size, fixed=None, block=4, max_iters=10
     scipy's eigsh on the same mesh (``examples/resonance_sweep.py``): block 4 met
     the bound every time (worst 1.3e-2 of the distance) in 244 block solves; block 2
     took 277 (worst 4.9e-2; 25–30 % less time on a machine where a 4-column
-    back-substitution costs 2.3 single ones, with a quarter of block 4's margin);
+    back-substitution costs 2.3 single ones, at nearly 4× block 4's worst error);
     block 1 took 315 and ended outside the bound 3 times, once on an eigenvalue
     2.1 distances off. The sharper bound
     ‖r‖²/gap, with the gap taken from the Ritz values, saved 10 % of the solves

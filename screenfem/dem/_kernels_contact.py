@@ -161,7 +161,7 @@ def pair_constants(nb_start, nb_j, rad, mass, nb_rm, nb_i):
 
 # ---------------------------------------------------------------------------
 # The serial force pass with history update, in three sweeps: pair_gather
-# packs the touching pairs into contiguous records (and resets the history of
+# packs the touching pairs into contiguous field rows (and resets the history of
 # the others), pair_law applies the contact law to the records (LLVM turns it
 # into 4-wide AVX2 code), pair_scatter writes the histories back and sums the
 # forces onto the disks in the order of pair_rows. LLVM did not vectorise the
@@ -170,10 +170,11 @@ def pair_constants(nb_start, nb_j, rad, mass, nb_rm, nb_i):
 # unconditional stores it does (one contact law, :func:`contact`, serves both:
 # written with selects, it is inlined and vectorised). Results agree with
 # pair_rows to a few ulp (which products are fused into FMAs differs between
-# vector and scalar code). Measured per listed pair on a
-# jammed packing of 16000 disks, all touching: 52–65 ns (pair_rows) against
-# 36 ns (the three sweeps); packing only the touching pairs keeps lists with
-# few contacts (the hot lattice of bench_dem) from paying the law for the others.
+# vector and scalar code). Measured per disk on a jammed packing of 16000
+# disks (2.1 listed pairs, 1.45 touching): 89 ns (pair_rows) against 68 ns
+# (gather 28, law 14, scatter 19); packing only the touching pairs keeps lists
+# with few contacts (the hot lattice of bench_dem: 2× slower without) from
+# paying the law for the others.
 # ---------------------------------------------------------------------------
 #: Fields of a record of pair_gather / pair_law (rows of ``pin``): dx, dy, r_i,
 #: r_j, v_x, v_y, r_i ω_i + r_j ω_j, m_eff, ξ_x, ξ_y (R_eff is recomputed from

@@ -175,7 +175,7 @@ class DiskSystem:
         self.nb_rm = np.zeros((cap, 2))  # pair constants, recomputed on every kernel entry
         self.nb_i = np.zeros(cap, dtype=np.int32)  # row of each pair, likewise
         # buffers of the serial force pass (see _kernels_contact.compute_forces): room
-        # for 4 contacts per disk (a jammed packing has 2-2.5; more falls back)
+        # for 4 touching pairs per disk (a jammed packing has about 1.5; more falls back)
         pcap = min(cap, 4 * n + 16)
         self.touching = np.zeros(pcap, dtype=np.int32)
         self.pair_in = np.zeros((_PAIR_IN, pcap))
