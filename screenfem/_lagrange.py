@@ -43,9 +43,9 @@ def lattice(k: int) -> np.ndarray:
     return np.array(idx, dtype=int)
 
 
-#: Point sets up to this size keep their factor tables (42 doubles a point at k = 6,
-#: 17 MB at the limit) for the next call: scikit-fem asks for the N basis functions
-#: one at a time at the same points. Larger sets compute each function's factors.
+#: Point sets up to this size keep all basis values and gradients (84 doubles a point
+#: at k = 6, 34 MB at the limit) for the next call: scikit-fem asks for the N basis
+#: functions one at a time at the same points. Larger sets compute each function alone.
 _CACHE_POINTS = 50_000
 
 
@@ -96,25 +96,19 @@ class ElementTriPk(ElementH1):
         cls._multi = lattice(k)
         cls.doflocs = cls._multi[:, 1:] / k
 
-    def _factors(self, X, m):
-        """(value, λ-derivative) of the three factors of the function with multi-index m."""
-        last = getattr(self, "_last", None)
-        if last is not None and last[0].shape == X.shape and np.array_equal(last[0], X):
-            vals, dvals = last[1]
-        elif X[0].size <= _CACHE_POINTS:
-            vals, dvals = _tables(X, self.maxdeg)
-            self._last = (X.copy(), (vals, dvals))
-        else:
-            lam = (1.0 - X[0] - X[1], X[0], X[1])
-            return [_factor(lam[c], m[c], self.maxdeg) for c in range(3)]
-        return [(vals[c, m[c]], dvals[c, m[c]]) for c in range(3)]
-
     def lbasis(self, X, i):
         X = np.asarray(X, dtype=float)
         if not 0 <= i < len(self._multi):
             self._index_error()
-        (p0, d0), (p1, d1), (p2, d2) = self._factors(X, self._multi[i])
-        return _product(p0, p1, p2, d0, d1, d2, axis=0)
+        if X[0].size > _CACHE_POINTS:
+            lam = (1.0 - X[0] - X[1], X[0], X[1])
+            m = self._multi[i]
+            (p0, d0), (p1, d1), (p2, d2) = (_factor(lam[c], m[c], self.maxdeg) for c in range(3))
+            return _product(p0, p1, p2, d0, d1, d2, axis=0)
+        last = getattr(self, "_last", None)
+        if last is None or last[0].shape != X.shape or not np.array_equal(last[0], X):
+            last = self._last = (X.copy(), *self.lbasis_all(X))
+        return last[1][i], last[2][i]
 
     def lbasis_all(self, X):
         """All N basis functions at once: values (N, ...) and gradients (N, 2, ...)."""

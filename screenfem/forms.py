@@ -89,6 +89,8 @@ class _MemoMapping:
     over the geometry's basis functions. Here, for reference points X of shape
     (2, nq) and all elements, J[a, b] = x_a(element nodes) @ ∂_b φ(X), one
     matrix product per entry, computed once: 0.10 → 0.01 s at 1.9e5 DOFs, P6
+    (measured). The map x(X) itself (``F``, which ``CellBasis`` calls for the
+    DOF locations) is one product too: a P6 basis at 8.7e3 DOFs took 16 → 7 ms
     (measured). Anything else (other point sets, element subsets, affine
     mappings) is the wrapped mapping's.
     """
@@ -124,6 +126,17 @@ class _MemoMapping:
             inv /= det
             last = self._last = (X, J, det, inv)
         return last[1:]
+
+    def F(self, X, tind=None):  # noqa: N802 (scikit-fem's name)
+        """x(X) on all elements, shape (2, nelems, nq): one product (scikit-fem's sums
+        the geometry's basis functions one at a time; ``CellBasis`` asks for the DOF
+        locations with it)."""
+        m = self._mapping
+        if tind is not None or X.ndim != 2 or not hasattr(m, "_J"):
+            return m.F(X, tind)
+        nodes = m.mesh.doflocs[:, m.mesh.dofs.element_dofs]  # (2, Nb, nelems)
+        phi = all_basis(m.elem, X)[0]  # (Nb, nq)
+        return np.einsum("dbe,bq->deq", nodes, phi)
 
     def detDF(self, X, tind=None, J=None):  # noqa: N802 (scikit-fem's name)
         jac = None if J is not None else self._jacobian(X, tind)

@@ -216,6 +216,19 @@ def test_mirrored_kernel_constants():
     from screenfem.dem import _kernels_contact as kc
     from screenfem.dem import system
 
-    assert (system._PAIR_IN, system._PAIR_OUT) == (kc.PAIR_IN, kc.PAIR_OUT)
+    assert (system._PAIR_IN, system._PAIR_OUT, system._DISK_REC) == (
+        kc.PAIR_IN, kc.PAIR_OUT, kc.DISK_REC)
     assert (system._OK, system._NB_OVERFLOW, system._WALL_OVERFLOW, system._BLOWUP) == (
         kc.STATUS_OK, kc.STATUS_NEIGHBOR_OVERFLOW, kc.STATUS_WALL_OVERFLOW, kc.STATUS_BLOWUP)
+
+
+@pytest.mark.parametrize("n", [1000, 3964, 4000, 16000])
+def test_force_pass_buffer_rows_start_on_different_cache_sets(n):
+    # rows a multiple of 4 KiB long alias in L1 (1.5× slower force pass at N = 3964)
+    from screenfem.dem import _kernels_contact as kc
+    from screenfem.dem.system import _record_rows
+
+    p = _record_rows(4 * n + 16)
+    assert p >= 4 * n + 16
+    sets = {(r * p * 8 // 64) % 64 for r in range(kc.PAIR_IN + kc.PAIR_OUT)}
+    assert len(sets) == kc.PAIR_IN + kc.PAIR_OUT

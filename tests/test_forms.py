@@ -28,6 +28,8 @@ def test_memoised_mapping_gives_scikit_fems_basis(basis):
         np.testing.assert_allclose(a[0].grad, b[0].grad, rtol=1e-13, atol=1e-13 * scale)
         np.testing.assert_array_equal(np.asarray(a[0]), np.asarray(b[0]))
     np.testing.assert_allclose(basis.dx, ref.dx, rtol=1e-13, atol=0)
+    # DOF locations through the one-product map x(X) (scikit-fem's: a loop over the basis)
+    np.testing.assert_allclose(basis.doflocs, ref.doflocs, rtol=0, atol=1e-14)
 
 
 def test_local_matrices_equal_the_einsum_reference(basis):

@@ -63,14 +63,16 @@ def kinetic_energy(vel, omg, mass, inertia):
 #   nlist     = (nb_start, nb_j, nb_xi, old_start, old_j, old_xi,
 #                grid, cell_rank, cell_start, order, itmp, ftmp, counters, nb_rm,
 #                bounds, cross_start, cross, spill, wc_bounds, stat, nb_i, touching,
-#                pair_in, pair_out)
+#                pair_in, pair_out, disk)
 #   wall      = (kind_and_count, wall_geom, wc_idx, wc_start, wc_seg, segs,
 #                seg_cell_start, seg_cell)
 # counters = int64[4]: (pairs needed, wall entries needed, rebuilds, unused);
 # kind_and_count = int64[2]: (wall kind, number of wall candidates).
-# nb_rm (cap, 2): pair constants (R_eff, m_eff), nb_i (cap,) int32 the row of each
+# nb_rm (2, cap): pair constants (R_eff, m_eff), nb_i (cap,) int32 the row of each
 # pair, see pair_constants; touching (P,) int32, pair_in (PAIR_IN, P),
-# pair_out (PAIR_OUT, P), P ≤ 4N + 16: buffers of the serial force pass (compute_forces).
+# pair_out (PAIR_OUT, P), P: room for min(list capacity, 4N + 16) records, padded
+# (system._record_rows), disk (N, DISK_REC):
+# buffers of the serial force pass (compute_forces).
 # Threads: T = len(bounds) − 1 chunks of rows (see make_chunks); T = 1 is the
 # serial path.  With T > 1 each chunk computes its rows' pair forces into its
 # own disks and spills the reactions on later chunks' disks into spill[k];
@@ -87,7 +89,7 @@ def _rebuild_all(particles, nlist, wall, skin):
     (nb_start, nb_j, nb_xi, old_start, old_j, old_xi,
      grid, cell_rank, cell_start, order, itmp, ftmp, counters, nb_rm,
      bounds, cross_start, cross, spill, wc_bounds, stat, nb_i, touching, pair_in,
-     pair_out) = nlist
+     pair_out, disk) = nlist
     kind_and_count, wall_geom, wc_idx, wc_start, wc_seg, segs, seg_cell_start, seg_cell = wall
     st, k, nc, m = rebuild(pos, vel, omg, rad, mass, inertia, frc, trq, f_ext, t_ext, ids, w_xi,
                            x_ref, nb_start, nb_j, nb_xi, old_start, old_j, old_xi,
@@ -124,7 +126,7 @@ def _forces_all(particles, nlist, wall, law, dt, update, ext):
     return compute_forces(pos, vel, omg, rad, mass, frc, trq, f_ext, t_ext,
                           nb_start, nb_j, nb_xi, nb_rm, kind_and_count[0], wall_geom,
                           kind_and_count[1], wc_idx, wc_start, wc_seg, segs, w_xi, law, dt,
-                          update, ext, nlist[20], nlist[21], nlist[22], nlist[23])
+                          update, ext, nlist[20], nlist[21], nlist[22], nlist[23], nlist[24])
 
 
 @njit(cache=True)

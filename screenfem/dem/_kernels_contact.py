@@ -143,9 +143,11 @@ def has_external(f_ext, t_ext):
 
 @njit(cache=True, error_model="numpy")
 def pair_constants(nb_start, nb_j, rad, mass, nb_rm, nb_i):
-    """``nb_rm[k]`` = (R_eff, m_eff) of listed pair k, the same expressions as
+    """``nb_rm[:, k]`` = (R_eff, m_eff) of listed pair k, the same expressions as
     :func:`contact_stats` uses, so that the force loop divides less, and
-    ``nb_i[k]`` = its row (disk i)."""
+    ``nb_i[k]`` = its row (disk i).  One row per constant: the gather of the
+    serial pass streams m_eff alone (28 → 24 ns per disk at N = 4000, measured
+    against interleaved pairs)."""
     n = rad.shape[0]
     for i in range(n):
         ri = rad[i]
@@ -154,8 +156,8 @@ def pair_constants(nb_start, nb_j, rad, mass, nb_rm, nb_i):
             j = nb_j[k]
             rj = rad[j]
             mj = mass[j]
-            nb_rm[k, 0] = ri * rj / (ri + rj)
-            nb_rm[k, 1] = mi * mj / (mi + mj)
+            nb_rm[0, k] = ri * rj / (ri + rj)
+            nb_rm[1, k] = mi * mj / (mi + mj)
             nb_i[k] = i
 
 
@@ -174,7 +176,11 @@ def pair_constants(nb_start, nb_j, rad, mass, nb_rm, nb_i):
 # disks (2.1 listed pairs, 1.45 touching): 89 ns (pair_rows) against 68 ns
 # (gather 28, law 14, scatter 19); packing only the touching pairs keeps lists
 # with few contacts (the hot lattice of bench_dem: 2× slower without) from
-# paying the law for the others.
+# paying the law for the others. The gather reads disk j's state from one
+# record (pack_disks: x, v, r, ω in one cache line instead of four arrays) and
+# m_eff from a row of its own; the scatter sums into per-disk (F, τ) records:
+# the whole pass 3–7 % faster at N = 1000–16000 (measured in one process
+# against the four arrays), with bit-identical results.
 # ---------------------------------------------------------------------------
 #: Fields of a record of pair_gather / pair_law (rows of ``pin``): dx, dy, r_i,
 #: r_j, v_x, v_y, r_i ω_i + r_j ω_j, m_eff, ξ_x, ξ_y (R_eff is recomputed from
@@ -187,8 +193,26 @@ PAIR_IN = 10
 PAIR_OUT = 6
 
 
+#: Fields of a disk's record (rows of ``disk``, see :func:`pack_disks`): x, y,
+#: v_x, v_y, r, ω.
+DISK_REC = 6
+
+
 @njit(cache=True)
-def pair_gather(nb_i, nb_j, nb_xi, nb_rm, pos, vel, omg, rad, touching, pin):
+def pack_disks(pos, vel, omg, rad, disk):
+    """``disk[a]`` = (x, y, v_x, v_y, r, ω) of disk a: what :func:`pair_gather` reads of
+    a disk j in one cache line instead of four (one per array)."""
+    for a in range(pos.shape[0]):
+        disk[a, 0] = pos[a, 0]
+        disk[a, 1] = pos[a, 1]
+        disk[a, 2] = vel[a, 0]
+        disk[a, 3] = vel[a, 1]
+        disk[a, 4] = rad[a]
+        disk[a, 5] = omg[a]
+
+
+@njit(cache=True)
+def pair_gather(nb_i, nb_j, nb_xi, meff, disk, touching, pin):
     """Records of the listed pairs whose disks touch (in list order); returns their
     number, or −1 if they do not fit in the buffers (then nothing but the zeroed
     histories has changed).
@@ -201,10 +225,10 @@ def pair_gather(nb_i, nb_j, nb_xi, nb_rm, pos, vel, omg, rad, touching, pin):
     for k in range(nb_i.shape[0]):
         i = nb_i[k]
         j = nb_j[k]
-        dx = pos[i, 0] - pos[j, 0]
-        dy = pos[i, 1] - pos[j, 1]
-        ri = rad[i]
-        rj = rad[j]
+        dx = disk[i, 0] - disk[j, 0]
+        dy = disk[i, 1] - disk[j, 1]
+        ri = disk[i, 4]
+        rj = disk[j, 4]
         rs = ri + rj
         if dx * dx + dy * dy >= rs * rs:
             nb_xi[k, 0] = 0.0
@@ -216,10 +240,10 @@ def pair_gather(nb_i, nb_j, nb_xi, nb_rm, pos, vel, omg, rad, touching, pin):
         pin[1, c] = dy
         pin[2, c] = ri
         pin[3, c] = rj
-        pin[4, c] = vel[i, 0] - vel[j, 0]
-        pin[5, c] = vel[i, 1] - vel[j, 1]
-        pin[6, c] = ri * omg[i] + rj * omg[j]
-        pin[7, c] = nb_rm[k, 1]
+        pin[4, c] = disk[i, 2] - disk[j, 2]
+        pin[5, c] = disk[i, 3] - disk[j, 3]
+        pin[6, c] = ri * disk[i, 5] + rj * disk[j, 5]
+        pin[7, c] = meff[k]
         pin[8, c] = nb_xi[k, 0]
         pin[9, c] = nb_xi[k, 1]
         touching[c] = k
@@ -262,15 +286,23 @@ def pair_law(nc, pin, pout, kn, kt, gn, xgt, mu, olim, dt):
 
 
 @njit(cache=True)
-def pair_scatter(nc, touching, nb_i, nb_j, nb_xi, pout, frc, trq, f_ext, t_ext, ext):
+def pair_scatter(nc, touching, nb_i, nb_j, nb_xi, pout, frc, trq, f_ext, t_ext, ext, load):
     """frc/trq = external loads (zero unless ``ext``) + the forces of :func:`pair_law`,
-    summed in the order of :func:`pair_rows`; the histories written back."""
-    if ext:
-        frc[:] = f_ext
-        trq[:] = t_ext
-    else:
-        frc[:] = 0.0
-        trq[:] = 0.0
+    summed in the order of :func:`pair_rows`; the histories written back.
+
+    The sums run in ``load`` (N, ≥ 3) = (F_x, F_y, τ) per disk, one cache line
+    per disk j instead of two (frc and trq), and are copied out at the end.
+    """
+    n = frc.shape[0]
+    for a in range(n):
+        if ext:
+            load[a, 0] = f_ext[a, 0]
+            load[a, 1] = f_ext[a, 1]
+            load[a, 2] = t_ext[a]
+        else:
+            load[a, 0] = 0.0
+            load[a, 1] = 0.0
+            load[a, 2] = 0.0
     row = -1
     fxi = 0.0
     fyi = 0.0
@@ -280,9 +312,9 @@ def pair_scatter(nc, touching, nb_i, nb_j, nb_xi, pout, frc, trq, f_ext, t_ext, 
         i = nb_i[k]
         if i != row:
             if row >= 0:  # the row's own sum goes on after all its pairs, as in pair_rows
-                frc[row, 0] += fxi
-                frc[row, 1] += fyi
-                trq[row] += ti
+                load[row, 0] += fxi
+                load[row, 1] += fyi
+                load[row, 2] += ti
             row = i
             fxi = 0.0
             fyi = 0.0
@@ -292,16 +324,20 @@ def pair_scatter(nc, touching, nb_i, nb_j, nb_xi, pout, frc, trq, f_ext, t_ext, 
         fy = pout[1, c]
         fxi += fx
         fyi += fy
-        frc[j, 0] -= fx
-        frc[j, 1] -= fy
+        load[j, 0] -= fx
+        load[j, 1] -= fy
         ti -= pout[2, c]
-        trq[j] -= pout[3, c]
+        load[j, 2] -= pout[3, c]
         nb_xi[k, 0] = pout[4, c]
         nb_xi[k, 1] = pout[5, c]
     if row >= 0:
-        frc[row, 0] += fxi
-        frc[row, 1] += fyi
-        trq[row] += ti
+        load[row, 0] += fxi
+        load[row, 1] += fyi
+        load[row, 2] += ti
+    for a in range(n):
+        frc[a, 0] = load[a, 0]
+        frc[a, 1] = load[a, 1]
+        trq[a] = load[a, 2]
 
 
 # error_model="numpy": every division below is guarded, so the ZeroDivisionError
@@ -370,7 +406,7 @@ def pair_rows(lo, end, pos, vel, omg, rad, frc, trq, f_ext, t_ext, nb_start, nb_
             nx = dx * inv
             ny = dy * inv
             fn, ftx, fty, xa, xb = contact(
-                nx, ny, delta, nb_rm[k, 0], nb_rm[k, 1],
+                nx, ny, delta, nb_rm[0, k], nb_rm[1, k],
                 vel[i, 0] - vel[j, 0], vel[i, 1] - vel[j, 1], ri * omg[i] + rj * omg[j],
                 nb_xi[k, 0], nb_xi[k, 1], dt, kn, kt, gn, xgt, mu, update)
             if update:
@@ -479,15 +515,15 @@ def wall_range(c0, c1, pos, vel, omg, rad, mass, frc, trq, wall_kind, wall_geom,
 @njit(cache=True)
 def compute_forces(pos, vel, omg, rad, mass, frc, trq, f_ext, t_ext,
                    nb_start, nb_j, nb_xi, nb_rm, wall_kind, wall_geom, wc_n, wc_idx, wc_start,
-                   wc_seg, segs, w_xi, law, dt, update, ext, nb_i, touching, pin, pout):
+                   wc_seg, segs, w_xi, law, dt, update, ext, nb_i, touching, pin, pout, disk):
     """All contact and wall forces and torques, serially; returns a status code.
 
     ``frc`` (N, 2) and ``trq`` (N,) are overwritten, external loads included
     if ``ext`` (else they are taken as zero, see :func:`has_external`).
     ``nb_rm`` and ``nb_i`` hold the pair constants and rows of
-    :func:`pair_constants`; ``touching`` (P,) int32, ``pin`` (PAIR_IN, P) and
-    ``pout`` (PAIR_OUT, P) are the buffers of the three-sweep pass
-    (every MD and FIRE step: ``update``); a force evaluation that leaves the
+    :func:`pair_constants`; ``touching`` (P,) int32, ``pin`` (PAIR_IN, P),
+    ``pout`` (PAIR_OUT, P) and ``disk`` (N, DISK_REC) are the buffers of the
+    three-sweep pass (every MD and FIRE step: ``update``); a force evaluation that leaves the
     history alone, or whose touching pairs outnumber the buffers (more than 4
     per disk), takes :func:`pair_rows`.
     """
@@ -495,11 +531,12 @@ def compute_forces(pos, vel, omg, rad, mass, frc, trq, f_ext, t_ext,
     nc = -1
     if update:
         m = nb_start[n]
-        nc = pair_gather(nb_i[:m], nb_j, nb_xi, nb_rm, pos, vel, omg, rad, touching, pin)
+        pack_disks(pos, vel, omg, rad, disk)
+        nc = pair_gather(nb_i[:m], nb_j, nb_xi, nb_rm[1], disk, touching, pin)
     if nc >= 0:
         nbad = pair_law(nc, pin, pout, law[LAW_KN], law[LAW_KT], law[LAW_GN], law[LAW_XGT],
                         law[LAW_MU], law[LAW_OVERLAP_LIMIT], dt)
-        pair_scatter(nc, touching, nb_i, nb_j, nb_xi, pout, frc, trq, f_ext, t_ext, ext)
+        pair_scatter(nc, touching, nb_i, nb_j, nb_xi, pout, frc, trq, f_ext, t_ext, ext, disk)
         st = STATUS_BLOWUP if nbad > 0 else STATUS_OK
     else:
         st = pair_rows(0, n, pos, vel, omg, rad, frc, trq, f_ext, t_ext, nb_start, nb_j, nb_xi,

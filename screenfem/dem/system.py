@@ -24,7 +24,8 @@ __all__ = ["ContactNetwork", "DiskSystem", "FireResult"]
 # codes mirrored from _kernels, which must not be imported eagerly (numba)
 _OK, _NB_OVERFLOW, _WALL_OVERFLOW, _BLOWUP, _GRID, _STALLED, _CONVERGED = 0, 1, 2, 3, 4, 5, 10
 _WALL_NONE, _WALL_CIRCLE, _WALL_POLYGON = -1, 0, 1
-_PAIR_IN, _PAIR_OUT = 10, 6  # record sizes of the serial force pass (PAIR_IN, PAIR_OUT)
+# record sizes of the serial force pass (PAIR_IN, PAIR_OUT, DISK_REC)
+_PAIR_IN, _PAIR_OUT, _DISK_REC = 10, 6, 6
 _FIRE = FireParams()
 
 
@@ -93,6 +94,18 @@ def _wall_arrays(container: Container | None):
         return _WALL_POLYGON, np.zeros(3), np.ascontiguousarray(container.segments())
     raise TypeError(f"container must be CircularContainer, PolygonContainer or None, "
                     f"got {type(container).__name__}")
+
+
+def _record_rows(p: int) -> int:
+    """Row length (≥ p) of the (fields, P) buffers of the serial force pass.
+
+    Rows a multiple of 4 KiB long put the same record of every field in the
+    same L1 cache set (and alias in the store buffer): with P = 4N + 16 = 31·512
+    at N = 3964 the force pass took 38 instead of 26 ns per disk (measured).
+    Rounded up to 512 and 72 more, the 16 rows start 576 B apart modulo 4 KiB,
+    on 16 different sets.
+    """
+    return 512 * -(-p // 512) + 72
 
 
 def _morton_rank(ncx: int, ncy: int) -> np.ndarray:
@@ -172,14 +185,15 @@ class DiskSystem:
         self.old_start = np.zeros(n + 1, dtype=np.int64)
         self.old_j = np.zeros(cap, dtype=np.int32)
         self.old_xi = np.zeros((cap, 2))
-        self.nb_rm = np.zeros((cap, 2))  # pair constants, recomputed on every kernel entry
+        self.nb_rm = np.zeros((2, cap))  # pair constants, recomputed on every kernel entry
         self.nb_i = np.zeros(cap, dtype=np.int32)  # row of each pair, likewise
         # buffers of the serial force pass (see _kernels_contact.compute_forces): room
         # for 4 touching pairs per disk (a jammed packing has about 1.5; more falls back)
-        pcap = min(cap, 4 * n + 16)
+        pcap = _record_rows(min(cap, 4 * n + 16))
         self.touching = np.zeros(pcap, dtype=np.int32)
         self.pair_in = np.zeros((_PAIR_IN, pcap))
         self.pair_out = np.zeros((_PAIR_OUT, pcap))
+        self.disk_rec = np.zeros((n, _DISK_REC))
         self.threads = threads
         self.order = np.zeros(n, dtype=np.int64)
         self.itmp = np.zeros(n, dtype=np.int64)
@@ -285,7 +299,7 @@ class DiskSystem:
                  self.grid, self.cell_rank, self.cell_start, self.order, self.itmp, self.ftmp,
                  self.counters, self.nb_rm, self.par_bounds, self.par_cross_start,
                  self.par_cross, self.par_spill, self.par_wc_bounds, self.par_stat, self.nb_i,
-                 self.touching, self.pair_in, self.pair_out)
+                 self.touching, self.pair_in, self.pair_out, self.disk_rec)
         wall = (self.wall_state, self.wall_geom, self.wc_idx, self.wc_start, self.wc_seg,
                 self.segs, self.seg_cell_start, self.seg_cell)
         return particles, nlist, wall
