@@ -177,7 +177,7 @@ def pair_constants(nb_start, nb_j, rad, mass, nb_rm, nb_i):
 # (gather 28, law 14, scatter 19); packing only the touching pairs keeps lists
 # with few contacts (the hot lattice of bench_dem: 2× slower without) from
 # paying the law for the others. The gather reads disk j's state from one
-# record (pack_disks: x, v, r, ω in one cache line instead of four arrays) and
+# record (pack_disks: x, v, r, ω in one 48-byte row instead of four arrays) and
 # m_eff from a row of its own; the scatter sums into per-disk (F, τ) records:
 # the whole pass 3–7 % faster at N = 1000–16000 (measured in one process
 # against the four arrays), with bit-identical results.
@@ -201,7 +201,7 @@ DISK_REC = 6
 @njit(cache=True)
 def pack_disks(pos, vel, omg, rad, disk):
     """``disk[a]`` = (x, y, v_x, v_y, r, ω) of disk a: what :func:`pair_gather` reads of
-    a disk j in one cache line instead of four (one per array)."""
+    a disk j, in one or two cache lines instead of four (one per array)."""
     for a in range(pos.shape[0]):
         disk[a, 0] = pos[a, 0]
         disk[a, 1] = pos[a, 1]
@@ -536,6 +536,7 @@ def compute_forces(pos, vel, omg, rad, mass, frc, trq, f_ext, t_ext,
     if nc >= 0:
         nbad = pair_law(nc, pin, pout, law[LAW_KN], law[LAW_KT], law[LAW_GN], law[LAW_XGT],
                         law[LAW_MU], law[LAW_OVERLAP_LIMIT], dt)
+        # the disk records are done with after the gather: the scatter sums into them
         pair_scatter(nc, touching, nb_i, nb_j, nb_xi, pout, frc, trq, f_ext, t_ext, ext, disk)
         st = STATUS_BLOWUP if nbad > 0 else STATUS_OK
     else:
