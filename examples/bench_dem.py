@@ -235,9 +235,7 @@ def main(argv: list[str] | None = None) -> int:
         print(line, flush=True)
     result = {"threads": list(threads), "rows": rows, "lammps": use_lammps,
               "configuration": "jammed" if args.jammed else "lattice",
-              "repeats": args.repeats, "cpu_count": os.cpu_count(),
-              "load_average": list(os.getloadavg()) if hasattr(os, "getloadavg") else None,
-              "machine": machine_info()}
+              "repeats": args.repeats, "machine": machine_info()}
     if use_lammps:
         result["kinetic_check"] = kinetic_check(jammed=args.jammed, cache=args.cache)
         kc = result["kinetic_check"]

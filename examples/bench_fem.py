@@ -528,8 +528,7 @@ def bench_scene(scene, *, use_ngsolve, repeats, profile, threads=1, solvers=True
     for c in codes:
         c.close()
     return dict(scene=scene, r_in=r_in, r_out=r_out, lam=LAM, kappa_tilde=KAPPA_TILDE, repeats=repeats,
-                cpu_count=os.cpu_count(), threads=threads, python=sys.version.split()[0],
-                machine=machine_info(), peak_rss_mb=_peak_rss_mb(),
+                threads=threads, machine=machine_info(), peak_rss_mb=_peak_rss_mb(),
                 ngsolve=dict(inverse="sparsecholesky", condense=True, mesh="RestrictH-graded, generated at "
                              "h0 in (0.2, 0.4] and refined uniformly; Curve(p)") if use_ngsolve else None,
                 rates=rate_table, time_to=table, solvers=solver_rows, profiles=profiles,
