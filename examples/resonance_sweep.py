@@ -1,6 +1,6 @@
 """The resonance estimate of every solve against scipy's eigsh, over a sweep of μ.
 
-``python examples/resonance_sweep.py [--n 41] [--json FILE]`` (about 10 s):
+``python examples/resonance_sweep.py [--n 41] [--block 2] [--json FILE]`` (about 10 s):
 for μ = 15·40^(i/(n−1)) on the ring (r_in = 0.1) and a two-mode perturbed
 container, P3, h = 0.15, λ = 3, it compares ``Solution.nearest_eigenvalue`` with
 the eigenvalue nearest μ from ``scipy.sparse.linalg.eigsh`` (shift-invert, 12
@@ -29,11 +29,14 @@ GEOMETRIES = {
 }
 
 
-def _counting(record):
-    """``_nearest_eigenvalue`` that records its block solves in ``record``."""
+def _counting(record, block=None):
+    """``_nearest_eigenvalue`` that records its block solves in ``record`` (and uses
+    the block size ``block``; None: its default)."""
     estimate = solve_mod._nearest_eigenvalue
 
     def wrapped(lu, m_apply, mu, size, fixed=None, **kw):
+        if block is not None:
+            kw["block"] = block
         count = [0]
 
         class Counted:
@@ -49,7 +52,7 @@ def _counting(record):
     return wrapped
 
 
-def sweep(name, geometry, mus):
+def sweep(name, geometry, mus, block=None):
     # the mesh solve() itself uses for this degree and h (its default grading)
     ops = solve_mod._operators(geometry, MeshSpec(H, solve_mod._default_grading(None, DEGREE)), DEGREE)
     fixed = solve_mod.dirichlet_dofs(ops.basis)
@@ -57,7 +60,7 @@ def sweep(name, geometry, mus):
     K0 = ops.stiffness(LAM, 0.0)[free][:, free].tocsc()
     M = ops.M[free][:, free].tocsc()
     record, rows = {}, []
-    solve_mod._nearest_eigenvalue, original = _counting(record), solve_mod._nearest_eigenvalue
+    solve_mod._nearest_eigenvalue, original = _counting(record, block), solve_mod._nearest_eigenvalue
     try:
         for mu in mus:
             vals = spla.eigsh(K0, k=12, M=M, sigma=mu, return_eigenvectors=False)
@@ -83,10 +86,11 @@ def sweep(name, geometry, mus):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=41, help="values of mu per geometry")
+    ap.add_argument("--block", type=int, default=None, help="Lanczos block size")
     ap.add_argument("--json", help="write the rows here")
     args = ap.parse_args(argv)
     mus = np.geomspace(15.0, 600.0, args.n)
-    out = {name: sweep(name, g, mus) for name, g in GEOMETRIES.items()}
+    out = {name: sweep(name, g, mus, args.block) for name, g in GEOMETRIES.items()}
     if args.json:
         from screenfem._atomic import atomic_write_text
 

@@ -238,7 +238,8 @@ class Operators:
         """
         n, k = self.n, Y.shape[1]
         Ys = np.concatenate([Y[:n], Y[n:]], axis=1)
-        Z = self._element_sum @ (self.local[3] @ Ys[self.basis.element_dofs.T]).reshape(-1, 2 * k)
+        gathered = np.take(Ys, self.basis.element_dofs.T, axis=0)  # 10× Ys[dofs] at 2k ≥ 2 columns
+        Z = self._element_sum @ (self.local[3] @ gathered).reshape(-1, 2 * k)
         return np.concatenate([Z[:, :k], Z[:, k:]])
 
     def stiffness(self, lam: float, mu: float) -> sp.csr_matrix:
@@ -339,7 +340,13 @@ def _local_matrices(basis):
             g[0, :, i] = v.grad[0, e]
             g[1, :, i] = v.grad[1, e]
             g[2, :, i] = np.asarray(v)[e]
-        gw = g * dx[e][None, :, None, :]
+        w = dx[e][None, :, None, :]
+        if np.all(w >= 0.0):  # √w on both factors, in place: no weighted copy of g
+            gw = np.sqrt(w, out=w.copy())
+            g *= gw
+            gw = g
+        else:  # a rule with negative weights (odd orders 3 and 7)
+            gw = g * w
         gt = g.transpose(0, 1, 3, 2)
         np.matmul(gw[0], gt[0], out=out[0, e])
         np.matmul(gw[0], gt[1], out=out[1, e])

@@ -218,16 +218,14 @@ def _boundary_values(basis, name, g):
 
 def _m_orthonormal(W, MW):
     """W R⁻¹ and (MW) R⁻¹ for WᵀMW = RᵀR (Cholesky), and R; None if W is rank-deficient."""
-    from scipy.linalg import LinAlgError, cholesky
-
     gram = W.T @ MW
-    try:
-        R = cholesky(0.5 * (gram + gram.T))
-    except LinAlgError:
+    try:  # numpy's: a tenth of scipy's call overhead, which dominates at 2 × 2
+        R = np.linalg.cholesky(0.5 * (gram + gram.T)).T
+    except np.linalg.LinAlgError:
         return None
     if not np.all(np.abs(np.diag(R)) > 1e-12 * np.sqrt(np.abs(np.diag(gram)).max())):
         return None
-    Rinv = np.linalg.inv(R)  # 4 × 4: a product with it is cheaper than triangular solves
+    Rinv = np.linalg.inv(R)  # block × block: a product with it is cheaper than triangular solves
     return W @ Rinv, MW @ Rinv, R
 
 
@@ -254,7 +252,7 @@ def _cluster_residual(nu, res, e) -> float:
     return float(np.linalg.norm(res[np.abs(nu - nu[e]) <= 1e-3 * abs(nu[e])]))
 
 
-def _nearest_eigenvalue(lu, m_apply, mu, size, fixed=None, block=4, max_iters=10, rtol=0.1,
+def _nearest_eigenvalue(lu, m_apply, mu, size, fixed=None, block=2, max_iters=10, rtol=0.1,
                         seed=0):
     """Block shift-invert Lanczos: the eigenvalue of (A+λB, M) nearest μ, with a bound.
 
@@ -276,14 +274,18 @@ def _nearest_eigenvalue(lu, m_apply, mu, size, fixed=None, block=4, max_iters=10
     then known to ``rtol`` (10 %). Each step costs one block solve and one mass
     product; K itself is never applied.
 
-    The block holds two pairs: the non-radial eigenvalues are double. Over 82
-    values of μ from 15 to 600 on the ring and a perturbed container (P3), against
-    scipy's eigsh on the same mesh (``examples/resonance_sweep.py``): block 4 met
-    the bound every time (worst 1.3e-2 of the distance) in 244 block solves; block 2
-    took 277 (worst 4.9e-2; 25–30 % less time on a machine where a 4-column
-    back-substitution costs 2.3 single ones, at nearly 4× block 4's worst error);
-    block 1 took 315 and ended outside the bound 3 times, once on an eigenvalue
-    2.1 distances off. The sharper bound
+    The block holds one pair: the non-radial eigenvalues are double (split, on a
+    perturbed container, into two close ones). Over 82 values of μ from 15 to 600
+    on the ring and a perturbed container (P3), against scipy's eigsh on the same
+    mesh (``examples/resonance_sweep.py``): block 2 met the bound every time (worst
+    4.9e-2 of the distance) in 277 block solves, block 4 in 244 (worst 1.3e-2);
+    at P6 (h = 0.3, 300 values, the condensed path) block 2 met it every time in
+    988 block solves (worst 6.6e-2), block 4 in 864 (worst 2.0e-2). Block 2 is
+    used: the bound is what is promised, and a block solve costs less the fewer
+    columns it has (at 8.7e3 DOFs, P6: the whole estimate 12 ms against 16 ms
+    for block 4, both in three block solves, measured in one process).
+    Block 1 took 315 and ended outside the bound 3 times, once on an eigenvalue
+    2.1 distances off: a lone vector cannot hold a double eigenvalue. The sharper bound
     ‖r‖²/gap, with the gap taken from the Ritz values, saved 10 % of the solves
     but was off by up to 8e-2 with block 4 and by twice the distance with
     blocks 1 and 2: not used.
@@ -301,7 +303,7 @@ def _nearest_eigenvalue(lu, m_apply, mu, size, fixed=None, block=4, max_iters=10
     if start is None:  # fewer free DOFs than the block: nothing to estimate with
         return math.nan, False
     V, MV, _ = start
-    basis = _Blocks(V, MV, 5 * block)  # room for five blocks: most estimates need four
+    basis = _Blocks(V, MV, 5 * block)  # room for five blocks: most estimates need three or four
     T = np.zeros((0, 0))
     near, converged = math.nan, False
     for _ in range(max_iters):
