@@ -342,10 +342,9 @@ def _local_matrices(basis):
             g[2, :, i] = np.asarray(v)[e]
         w = dx[e][None, :, None, :]
         if np.all(w >= 0.0):  # √w on both factors, in place: no weighted copy of g
-            gw = np.sqrt(w, out=w.copy())
-            g *= gw
+            g *= np.sqrt(w)
             gw = g
-        else:  # a rule with negative weights (odd orders 3 and 7)
+        else:  # a rule with negative weights (scikit-fem's orders 3 and 7)
             gw = g * w
         gt = g.transpose(0, 1, 3, 2)
         np.matmul(gw[0], gt[0], out=out[0, e])

@@ -282,8 +282,9 @@ def _nearest_eigenvalue(lu, m_apply, mu, size, fixed=None, block=2, max_iters=10
     at P6 (h = 0.3, 300 values, the condensed path) block 2 met it every time in
     988 block solves (worst 6.6e-2), block 4 in 864 (worst 2.0e-2). Block 2 is
     used: the bound is what is promised, and a block solve costs less the fewer
-    columns it has (at 8.7e3 DOFs, P6: the whole estimate 12 ms against 16 ms
-    for block 4, both in three block solves, measured in one process).
+    columns it has (at 8.7e3 DOFs, P6: the whole estimate 10–13 ms against 15–18
+    ms for block 4, both in three block solves; at 1.1e5, paper scene, 234 against
+    271 ms in four and three; measured in one process).
     Block 1 took 315 and ended outside the bound 3 times, once on an eigenvalue
     2.1 distances off: a lone vector cannot hold a double eigenvalue. The sharper bound
     ‖r‖²/gap, with the gap taken from the Ritz values, saved 10 % of the solves
