@@ -22,7 +22,7 @@ def test_bench_json(capsys):
 
 @pytest.mark.parametrize("argv", [
     ["bench", "--n", "-5", "--json"], ["bench", "--steps", "x"], [], ["run", "--n", "10"],
-    ["run", "--out", "x", "--pressure", "-1"],
+    ["run", "--out", "x", "--pressure", "-1"], ["run", "--out", "x", "--threads", "0"],
 ])
 def test_bad_input_one_line_error(argv, capsys):
     with pytest.raises(SystemExit) as e:
@@ -50,6 +50,16 @@ def test_run_and_resume(tmp_path, capsys):
     assert "resume" in capsys.readouterr().err
     assert main([*argv, "--resume"]) == 0
     assert json.loads(capsys.readouterr().out) == first
+    assert summary["params"]["numerics"]["threads"] == 1
+
+
+def test_run_threads_reach_the_protocol(tmp_path, capsys):
+    out = tmp_path / "run2"
+    assert main(["run", "--n", "80", "--pressure", "2e-6", "--seed", "3", "--out", str(out),
+                 "--quiet", "--d0-fraction", "0.02", "--no-deflate", "--threads", "2"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["params"]["numerics"]["threads"] == 2
+    assert abs(summary["pressure"] / 2e-6 - 1) <= 0.02
 
 
 def test_bench_example_writes_json(tmp_path, capsys):

@@ -101,6 +101,9 @@ def test_bad_protocol_parameters():
         ProtocolParams(pressure=-1.0)
     with pytest.raises(ValueError, match="dt"):
         Numerics(dt=0.0)
+    for bad in (0, 1.5, True):
+        with pytest.raises(ValueError, match="threads"):
+            Numerics(threads=bad)
 
 
 @pytest.fixture(scope="module")

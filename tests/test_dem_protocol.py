@@ -1,5 +1,6 @@
 """The compression/inflation protocol: equilibrium, pressures, reproducibility, resume."""
 
+import dataclasses
 import subprocess
 import sys
 
@@ -13,6 +14,7 @@ from screenfem.dem import (  # noqa: E402
     ConvergenceError,
     FireParams,
     InflationResult,
+    Numerics,
     PolygonContainer,
     Progress,
     ProtocolParams,
@@ -118,6 +120,21 @@ class _Interrupt(Progress):
         if self.after < 0:
             raise KeyboardInterrupt
         super().update(*args, **kwargs)
+
+
+def test_threaded_protocol_agrees_with_serial():
+    # Numerics.threads reaches the systems the protocol builds: the threaded force
+    # sums run in another order, so the run is another (equally valid) one than
+    # the serial run, and is itself reproducible bit for bit
+    threaded = dataclasses.replace(PARAMS, numerics=Numerics(threads=2))
+    a = compress(random_packing(80, seed=SEED), threaded)
+    b = compress(random_packing(80, seed=SEED), threaded)
+    ref = compress(random_packing(80, seed=SEED), PARAMS)
+    np.testing.assert_array_equal(a.packing.positions, b.packing.positions)
+    assert system_from(a.packing, a.params).threads == 2
+    assert a.params.numerics.threads == 2 and ref.params.numerics.threads == 1
+    assert abs(a.pressure - PARAMS.pressure) <= PARAMS.pressure_tol * PARAMS.pressure
+    assert abs(ref.pressure - PARAMS.pressure) <= PARAMS.pressure_tol * PARAMS.pressure
 
 
 def test_resume_is_bit_for_bit(tmp_path):

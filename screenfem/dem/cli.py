@@ -72,6 +72,9 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--resume", action="store_true", help="continue from checkpoints in --out")
     r.add_argument("--checkpoint-every", type=_positive_float, default=60.0,
                    help="seconds between checkpoints (60)")
+    r.add_argument("--threads", type=_positive_int, default=1,
+                   help="threads of the force loop (1 = the serial kernel; another value "
+                   "gives another, equally valid run)")
     r.add_argument("--quiet", action="store_true", help="no progress line")
     return ap
 
@@ -101,14 +104,14 @@ def _run(args) -> int:
 
     from screenfem.dem.io import load_compression, save_compression, save_inflation
     from screenfem.dem.packing import random_packing
-    from screenfem.dem.params import ContactLaw
+    from screenfem.dem.params import ContactLaw, Numerics
     from screenfem.dem.progress import Progress
     from screenfem.dem.inflation import inflate_center
     from screenfem.dem.protocol import CompressionMethod, ProtocolParams, compress, params_to_dict
 
     params = ProtocolParams(pressure=args.pressure, method=CompressionMethod(args.method),
                             d0_fraction=args.d0_fraction, deflate=not args.no_deflate,
-                            law=ContactLaw(mu=args.mu))
+                            law=ContactLaw(mu=args.mu), numerics=Numerics(threads=args.threads))
     os.makedirs(args.out, exist_ok=True)
     done_c = os.path.join(args.out, "compressed.npz")
     done_i = os.path.join(args.out, "inflation.npz")

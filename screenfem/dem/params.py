@@ -9,6 +9,7 @@ in kg/m².
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass
 
 __all__ = ["ContactLaw", "FireParams", "Numerics"]
@@ -142,12 +143,19 @@ class Numerics:
     overlap_limit
         An overlap above this fraction of the smaller radius, or a step
         longer than it, is reported as a blow-up (dt too large).
+    threads
+        Chunks of the threaded force loop in the systems a protocol builds
+        (:attr:`DiskSystem.threads`); 1 is the serial kernel. A run is
+        reproducible bit for bit for a fixed value; another value sums the
+        forces in another order, and a relaxation carries that rounding into
+        another (equally valid) packing.
     """
 
     dt: float | None = None
     skin: float = 0.1
     neighbors_per_disk: int = 8
     overlap_limit: float = 0.25
+    threads: int = 1
 
     def __post_init__(self) -> None:
         if self.dt is not None:
@@ -157,3 +165,5 @@ class Numerics:
                "neighbors_per_disk >= 1")
         _check("overlap_limit", self.overlap_limit, 0 < self.overlap_limit < 1,
                "0 < overlap_limit < 1")
+        integral = isinstance(self.threads, numbers.Integral) and not isinstance(self.threads, bool)
+        _check("threads", self.threads, integral and self.threads >= 1, "integer >= 1")

@@ -172,7 +172,7 @@ def params_to_dict(p: ProtocolParams) -> dict:
 def system_from(packing: Packing, params: ProtocolParams) -> DiskSystem:
     """A :class:`DiskSystem` for ``packing``, restoring its state if it has one."""
     s = DiskSystem(packing.positions, packing.radii, packing.container, params.law,
-                   params.numerics)
+                   params.numerics, threads=params.numerics.threads)
     if packing.state is not None:
         s.load_state_arrays(packing.state)
     return s
