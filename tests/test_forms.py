@@ -32,7 +32,7 @@ def test_memoised_mapping_gives_scikit_fems_basis(basis):
     np.testing.assert_allclose(basis.doflocs, ref.doflocs, rtol=0, atol=1e-14)
 
 
-def test_local_matrices_equal_the_einsum_reference(basis):
+def _assert_local_matrices_match_einsum(basis):
     nb = basis.Nbfun
     phi = np.stack([np.asarray(basis.basis[i][0]) for i in range(nb)])
     grad = np.stack([basis.basis[i][0].grad for i in range(nb)])
@@ -41,6 +41,17 @@ def test_local_matrices_equal_the_einsum_reference(basis):
                                 (grad[:, 1], grad[:, 1]), (phi, phi))):
         ref = np.einsum("ieq,jeq,eq->eij", a, b, basis.dx)
         np.testing.assert_allclose(got[k], ref, rtol=0, atol=1e-13 * np.abs(ref).max())
+
+
+def test_local_matrices_equal_the_einsum_reference(basis):
+    _assert_local_matrices_match_einsum(basis)
+
+
+def test_local_matrices_with_negative_quadrature_weights():
+    # order 3 has a negative weight: the √w path cannot take it, the weighted copy must
+    b = scalar_basis(mesh_geometry(GEOMETRY, 0.3, order=2), 2, intorder=3)
+    assert b.dx.min() < 0
+    _assert_local_matrices_match_einsum(b)
 
 
 def test_memoised_mapping_copies_and_pickles():
