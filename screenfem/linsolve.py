@@ -63,6 +63,17 @@ class Factorization:
 #: entry: a new pattern evicts the old analysis.
 _ANALYSES: dict = {}
 _LOCK = threading.Lock()
+#: Idle PARDISO handles, factors released (phase 0), for the next new analysis. A
+#: fresh handle for every pattern, with the whole-memory release (phase −1) of the
+#: old one, lets MKL hand its workspace back to the system, and the next analysis
+#: faults it in again page by page: ~1 600 minor faults and ~6 ms of an 18 ms
+#: analysis + factorisation at 3.5e3 condensed unknowns (P6), none with a reused
+#: handle (measured; solutions identical, no growth over 300 patterns in turn).
+#: Only small handles are kept (permanent memory ≤ _SPARE_MAX_KIB), at most
+#: _MAX_SPARES: for large systems the faults are a small part of the factorisation.
+_SPARES: list = []
+_MAX_SPARES = 2
+_SPARE_MAX_KIB = 64 * 1024
 
 
 class _Analysed:
@@ -98,7 +109,20 @@ class _Analysed:
         self._A, self.busy = None, False
 
     def free(self):
-        self.solver.free_memory(everything=True)
+        _retire(self.solver)
+
+
+def _retire(solver):
+    """A handle no factorisation uses any more: kept as a spare (factors released)
+    if it is small and the pool has room, else all its memory freed."""
+    keep = solver.get_iparm(16) <= _SPARE_MAX_KIB  # permanent memory of its analysis
+    solver.free_memory(everything=not keep)
+    if keep:
+        with _LOCK:
+            if len(_SPARES) < _MAX_SPARES:
+                _SPARES.append(solver)
+                return
+        solver.free_memory(everything=True)
 
 
 def _call(solver, A, phase, b=None):
@@ -107,6 +131,10 @@ def _call(solver, A, phase, b=None):
 
 
 def _new_solver(mtype, symmetric):
+    with _LOCK:
+        for k, spare in enumerate(_SPARES):
+            if spare.mtype == mtype:  # same mtype: same settings (below)
+                return _SPARES.pop(k)
     import os
 
     import pypardiso
@@ -167,7 +195,7 @@ def _pardiso(K, symmetric: bool, upper: bool, owner=None):
     if entry is not None:
         entry._A = A
         return solve, 1024 * int(kib), (entry.release_factors,)
-    return solve, 1024 * int(kib), (solver.free_memory, True)
+    return solve, 1024 * int(kib), (_retire, solver)
 
 
 def _superlu(K, symmetric: bool, upper: bool):

@@ -78,3 +78,48 @@ def test_pardiso_keeps_the_analysis_for_the_same_pattern(monkeypatch):
     # the owner's maps dropped: the kept analysis goes with them
     del owner
     assert "last" not in ls._ANALYSES
+
+
+@pytest.fixture
+def empty_pool(monkeypatch):
+    """The spare-handle pool emptied for the test (and left empty after it)."""
+    import screenfem.linsolve as ls
+
+    def drain():
+        while ls._SPARES:
+            ls._SPARES.pop().free_memory(everything=True)
+
+    drain()
+    monkeypatch.setattr(ls, "_SPARES", ls._SPARES)
+    yield ls
+    drain()
+
+
+@pytest.mark.skipif("pardiso" not in available_backends(), reason="PARDISO not installed")
+def test_a_retired_handle_serves_the_next_pattern_with_identical_results(empty_pool):
+    ls = empty_pool
+    K, b = _indefinite(300, seed=2)
+    K2, b2 = _indefinite(240, seed=3)  # another size and pattern
+    fresh = factorize(K2).solve(b2)  # on a new handle, retired when collected
+    assert len(ls._SPARES) == 1
+    spare = ls._SPARES[0]
+    x = factorize(K).solve(b)  # takes the spare: a different pattern on a used handle
+    assert np.linalg.norm(K @ x - b) <= 1e-11 * np.linalg.norm(b) * np.linalg.norm(x)
+    fac = factorize(K2)
+    assert not ls._SPARES  # taken again ...
+    assert np.array_equal(fac.solve(b2), fresh)  # ... and bit for bit what a new handle gives
+    del fac
+    assert ls._SPARES == [spare]
+
+
+@pytest.mark.skipif("pardiso" not in available_backends(), reason="PARDISO not installed")
+def test_the_spare_pool_is_bounded_and_keeps_only_small_handles(empty_pool, monkeypatch):
+    ls = empty_pool
+    K, b = _indefinite()
+    facs = [factorize(K) for _ in range(ls._MAX_SPARES + 2)]  # all alive: distinct handles
+    assert len({id(f) for f in facs}) == len(facs)
+    del facs
+    assert len(ls._SPARES) == ls._MAX_SPARES  # the others freed
+    monkeypatch.setattr(ls, "_SPARE_MAX_KIB", -1)  # every analysis "too large" to keep
+    factorize(K).solve(b)  # takes a spare; freed, not returned
+    assert len(ls._SPARES) == ls._MAX_SPARES - 1
