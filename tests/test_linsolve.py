@@ -81,7 +81,7 @@ def test_pardiso_keeps_the_analysis_for_the_same_pattern(monkeypatch):
 
 
 @pytest.fixture
-def empty_pool(monkeypatch):
+def empty_pool():
     """The spare-handle pool emptied for the test (and left empty after it)."""
     import screenfem.linsolve as ls
 
@@ -90,7 +90,6 @@ def empty_pool(monkeypatch):
             ls._SPARES.pop().free_memory(everything=True)
 
     drain()
-    monkeypatch.setattr(ls, "_SPARES", ls._SPARES)
     yield ls
     drain()
 
@@ -116,8 +115,8 @@ def test_a_retired_handle_serves_the_next_pattern_with_identical_results(empty_p
 def test_the_spare_pool_is_bounded_and_keeps_only_small_handles(empty_pool, monkeypatch):
     ls = empty_pool
     K, b = _indefinite()
-    facs = [factorize(K) for _ in range(ls._MAX_SPARES + 2)]  # all alive: distinct handles
-    assert len({id(f) for f in facs}) == len(facs)
+    facs = [factorize(K) for _ in range(ls._MAX_SPARES + 2)]  # all alive: one handle each
+    assert not ls._SPARES
     del facs
     assert len(ls._SPARES) == ls._MAX_SPARES  # the others freed
     monkeypatch.setattr(ls, "_SPARE_MAX_KIB", -1)  # every analysis "too large" to keep
