@@ -122,7 +122,7 @@ class _Interrupt(Progress):
         super().update(*args, **kwargs)
 
 
-def test_threaded_protocol_agrees_with_serial():
+def test_threaded_protocol_is_reproducible_and_reaches_the_target():
     # Numerics.threads reaches the systems the protocol builds: the threaded force
     # sums run in another order, so the run is another (equally valid) one than
     # the serial run, and is itself reproducible bit for bit
