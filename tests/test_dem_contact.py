@@ -170,6 +170,25 @@ def _pair_rows_on_copy(s, k):
     return st, frc, trq, xi
 
 
+def _prepared_cluster(k):
+    """_sliding_cluster with its pair constants and pair order made, as on kernel entry."""
+    s, rng = _sliding_cluster()
+    k._prepare(*s._tuples())
+    return s, rng
+
+
+def _assert_force_pass_matches_pair_rows(s, k, ext):
+    """The serial force pass (history advanced) against pair_rows on copies of s's state."""
+    st_ref, frc, trq, xi = _pair_rows_on_copy(s, k)
+    assert k._forces_all(*s._tuples(), s.law_array, s.dt, True, ext) == st_ref == 0
+    # the same operations on each pair; only which products LLVM fuses into FMAs
+    # differs between the vector and the scalar code, and a disk whose pairs are
+    # split by the touching-first order sums them in another order (a few ulp)
+    for got, ref in ((s.frc, frc), (s.trq, trq), (s.nb_xi, xi)):
+        np.testing.assert_allclose(got, ref, rtol=0, atol=1e-14 * np.abs(ref).max())
+    assert np.array_equal(s.nb_xi == 0, xi == 0)  # the same contacts reset
+
+
 @pytest.mark.parametrize("loads", [False, True])
 def test_serial_force_pass_matches_pair_rows(loads):
     # the three-sweep force pass of every MD/FIRE step (vectorised law on packed
@@ -177,24 +196,53 @@ def test_serial_force_pass_matches_pair_rows(loads):
     from screenfem.dem._lazy import kernels
 
     k = kernels()
-    s, rng = _sliding_cluster()
+    s, rng = _prepared_cluster(k)
     if loads:
         s.f_ext[:] = rng.normal(0, 1.0, s.f_ext.shape)
         s.t_ext[:] = rng.normal(0, 0.1, s.t_ext.shape)
-    particles, nlist, wall = s._tuples()
-    k._prepare(particles, nlist, wall)
-    st_ref, frc, trq, xi = _pair_rows_on_copy(s, k)
-    st = k._forces_all(particles, nlist, wall, s.law_array, s.dt, True, loads)
-    assert st == st_ref == 0
+    _assert_force_pass_matches_pair_rows(s, k, loads)
     net = s.contacts()
     ft = np.hypot(net.pair_forces[:, 1], net.pair_forces[:, 2])
     sliding = np.isclose(ft, 0.1 * np.abs(net.pair_forces[:, 0]), rtol=1e-9)
     assert sliding.sum() >= 5 and (~sliding).sum() >= 5  # both Coulomb branches taken
-    # the same operations in the same order; only which products LLVM fuses into
-    # FMAs differs between the vector and the scalar code (a few ulp)
-    for got, ref in ((s.frc, frc), (s.trq, trq), (s.nb_xi, xi)):
-        np.testing.assert_allclose(got, ref, rtol=0, atol=1e-14 * np.abs(ref).max())
-    assert np.array_equal(s.nb_xi == 0, xi == 0)  # the same contacts reset
+
+
+def _touching(s, m):
+    i, j = s.nb_i[:m], s.nb_j[:m]
+    d2 = np.sum((s.pos[i] - s.pos[j]) ** 2, axis=1)
+    return d2 < (s.rad[i] + s.rad[j]) ** 2
+
+
+def test_pair_order_puts_touching_pairs_first_in_list_order():
+    from screenfem.dem._lazy import kernels
+
+    s, _ = _prepared_cluster(kernels())
+    m = int(s.nb_start[s.n])
+    touch = _touching(s, m)
+    assert 5 <= touch.sum() < m  # both parts present
+    perm = s.pair_perm[:m]
+    # the touching pairs, then the others, each ascending: a stable partition
+    np.testing.assert_array_equal(perm, np.r_[np.flatnonzero(touch), np.flatnonzero(~touch)])
+    np.testing.assert_array_equal(s.pair_pi[:m], s.nb_i[perm])
+    np.testing.assert_array_equal(s.pair_pj[:m], s.nb_j[perm])
+    np.testing.assert_array_equal(s.pair_meff[:m], s.nb_rm[1, perm])
+
+
+def test_serial_force_pass_matches_pair_rows_after_contacts_changed():
+    # contacts that formed or broke since the pair order was made (it is redone only
+    # on list rebuilds and kernel entries) are still found, and their sums are right
+    from screenfem.dem._lazy import kernels
+
+    k = kernels()
+    s, rng = _prepared_cluster(k)
+    m = int(s.nb_start[s.n])
+    before = _touching(s, m)
+    phi = rng.uniform(0, 2 * np.pi, s.n)
+    # every disk moved by 0.02 < skin/2: the list stays valid
+    s.pos += 0.02 * np.c_[np.cos(phi), np.sin(phi)]
+    after = _touching(s, m)
+    assert np.sum(after & ~before) >= 2 and np.sum(before & ~after) >= 2
+    _assert_force_pass_matches_pair_rows(s, k, False)
 
 
 def test_serial_force_pass_falls_back_when_contacts_overflow_its_buffers():

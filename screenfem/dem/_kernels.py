@@ -42,6 +42,7 @@ from screenfem.dem._kernels_contact import (  # noqa: F401  (re-exported entry p
     has_external,
     pair_constants,
     pair_rows,
+    partition_pairs,
     wall_range,
     contact_stats,
 )
@@ -63,7 +64,7 @@ def kinetic_energy(vel, omg, mass, inertia):
 #   nlist     = (nb_start, nb_j, nb_xi, old_start, old_j, old_xi,
 #                grid, cell_rank, cell_start, order, itmp, ftmp, counters, nb_rm,
 #                bounds, cross_start, cross, spill, wc_bounds, stat, nb_i, touching,
-#                pair_in, pair_out, disk)
+#                pair_in, pair_out, disk, perm, p_i, p_j, p_meff)
 #   wall      = (kind_and_count, wall_geom, wc_idx, wc_start, wc_seg, segs,
 #                seg_cell_start, seg_cell)
 # counters = int64[4]: (pairs needed, wall entries needed, rebuilds, unused);
@@ -71,7 +72,8 @@ def kinetic_energy(vel, omg, mass, inertia):
 # nb_rm (2, cap): pair constants (R_eff, m_eff), nb_i (cap,) int32 the row of each
 # pair, see pair_constants; touching (P,) int32, pair_in (PAIR_IN, P),
 # pair_out (PAIR_OUT, P), P: room for min(list capacity, 4N + 16) records, padded
-# (system._record_rows), disk (N, DISK_REC):
+# (system._record_rows), disk (N, DISK_REC), and perm, p_i, p_j (cap,) int32, p_meff
+# (cap,), the order of its pairs (partition_pairs, redone with the pair constants):
 # buffers of the serial force pass (compute_forces).
 # Threads: T = len(bounds) − 1 chunks of rows (see make_chunks); T = 1 is the
 # serial path.  With T > 1 each chunk computes its rows' pair forces into its
@@ -89,7 +91,7 @@ def _rebuild_all(particles, nlist, wall, skin):
     (nb_start, nb_j, nb_xi, old_start, old_j, old_xi,
      grid, cell_rank, cell_start, order, itmp, ftmp, counters, nb_rm,
      bounds, cross_start, cross, spill, wc_bounds, stat, nb_i, touching, pair_in,
-     pair_out, disk) = nlist
+     pair_out, disk, perm, p_i, p_j, p_meff) = nlist
     kind_and_count, wall_geom, wc_idx, wc_start, wc_seg, segs, seg_cell_start, seg_cell = wall
     st, k, nc, m = rebuild(pos, vel, omg, rad, mass, inertia, frc, trq, f_ext, t_ext, ids, w_xi,
                            x_ref, nb_start, nb_j, nb_xi, old_start, old_j, old_xi,
@@ -101,21 +103,25 @@ def _rebuild_all(particles, nlist, wall, skin):
     counters[2] += 1
     kind_and_count[1] = nc
     if st == STATUS_OK:
-        pair_constants(nb_start, nb_j, rad, mass, nb_rm, nb_i)
-        if bounds.shape[0] > 2:
-            make_chunks(nb_start, nb_j, wc_idx, nc, bounds, cross_start, cross, wc_bounds)
+        _prepare(particles, nlist, wall)
     return st
 
 
 @njit(cache=True)
 def _prepare(particles, nlist, wall):
-    """Pair constants and chunks of the current list (on entry to a stepping loop)."""
-    rad, mass = particles[3], particles[4]
-    nb_start, nb_j, nb_rm = nlist[0], nlist[1], nlist[13]
-    pair_constants(nb_start, nb_j, rad, mass, nb_rm, nlist[20])
+    """Pair constants of the current list and the order its pairs are worked in:
+    chunks for threads, else the serial pass's touching-first order
+    (:func:`partition_pairs`); after every rebuild and on entry to a stepping loop."""
+    pos, rad, mass = particles[0], particles[3], particles[4]
+    nb_start, nb_j, nb_rm, nb_i = nlist[0], nlist[1], nlist[13], nlist[20]
+    pair_constants(nb_start, nb_j, rad, mass, nb_rm, nb_i)
     if nlist[14].shape[0] > 2:
         make_chunks(nb_start, nb_j, wall[2], wall[0][1], nlist[14], nlist[15], nlist[16],
                     nlist[18])
+    else:
+        m = nb_start[pos.shape[0]]
+        partition_pairs(nb_i[:m], nb_j, nb_rm[1], pos, rad, nlist[25], nlist[26], nlist[27],
+                        nlist[28])
 
 
 @njit(cache=True)
@@ -126,7 +132,8 @@ def _forces_all(particles, nlist, wall, law, dt, update, ext):
     return compute_forces(pos, vel, omg, rad, mass, frc, trq, f_ext, t_ext,
                           nb_start, nb_j, nb_xi, nb_rm, kind_and_count[0], wall_geom,
                           kind_and_count[1], wc_idx, wc_start, wc_seg, segs, w_xi, law, dt,
-                          update, ext, nlist[20], nlist[21], nlist[22], nlist[23], nlist[24])
+                          update, ext, nlist[20], nlist[21], nlist[22], nlist[23], nlist[24],
+                          nlist[25], nlist[26], nlist[27], nlist[28])
 
 
 @njit(cache=True)

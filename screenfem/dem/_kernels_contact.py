@@ -181,6 +181,12 @@ def pair_constants(nb_start, nb_j, rad, mass, nb_rm, nb_i):
 # m_eff from a row of its own; the scatter sums into per-disk (F, τ) records:
 # the whole pass 3–7 % faster at N = 1000–16000 (measured in one process
 # against the four arrays), with bit-identical results.
+# The gather visits the pairs touching-first (partition_pairs, redone at every
+# rebuild and kernel entry), so that its touching test is predicted: in list
+# order it mispredicted for about a third of the pairs, and once disk j's record
+# misses L2 (N ≥ 16000) every mispredict waited for that load. Gather alone,
+# jammed packings, ns per disk at N = 1000 / 4000 / 16000 / 64000: 12.4 / 13.5 /
+# 25.7 / 36.1 in list order, 11.4 / 12.9 / 13.5 / 13.2 touching-first.
 # ---------------------------------------------------------------------------
 #: Fields of a record of pair_gather / pair_law (rows of ``pin``): dx, dy, r_i,
 #: r_j, v_x, v_y, r_i ω_i + r_j ω_j, m_eff, ξ_x, ξ_y (R_eff is recomputed from
@@ -211,25 +217,69 @@ def pack_disks(pos, vel, omg, rad, disk):
         disk[a, 5] = omg[a]
 
 
+@njit(cache=True, inline="always")
+def _touches(i, j, pos, rad):
+    """Whether disks i and j overlap (the test of :func:`pair_gather`)."""
+    dx = pos[i, 0] - pos[j, 0]
+    dy = pos[i, 1] - pos[j, 1]
+    rs = rad[i] + rad[j]
+    return dx * dx + dy * dy < rs * rs
+
+
 @njit(cache=True)
-def pair_gather(nb_i, nb_j, nb_xi, meff, disk, touching, pin):
-    """Records of the listed pairs whose disks touch (in list order); returns their
-    number, or −1 if they do not fit in the buffers (then nothing but the zeroed
-    histories has changed).
+def partition_pairs(nb_i, nb_j, meff, pos, rad, perm, p_i, p_j, p_meff):
+    """The order in which :func:`pair_gather` visits the listed pairs: those
+    touching now first, then the others, each part in list order.
+
+    ``perm[q]`` (int32, as long as ``nb_i``) is the list index of the q-th pair
+    visited, ``p_i``, ``p_j``, ``p_meff`` its disks and m_eff, stored in that
+    order.  Returns the number of touching pairs.  In a packing, contacts form
+    and break rarely between two calls (every list rebuild and every entry to a
+    stepping loop), so the gather's touching test then almost always takes the
+    branch it took for the pair before.
+    """
+    m = nb_i.shape[0]
+    nt = 0
+    for k in range(m):
+        nt += np.int64(_touches(nb_i[k], nb_j[k], pos, rad))
+    a = 0
+    b = nt
+    for k in range(m):
+        i = nb_i[k]
+        j = nb_j[k]
+        if _touches(i, j, pos, rad):
+            q = a
+            a += 1
+        else:
+            q = b
+            b += 1
+        perm[q] = k
+        p_i[q] = i
+        p_j[q] = j
+        p_meff[q] = meff[k]
+    return nt
+
+
+@njit(cache=True)
+def pair_gather(perm, p_i, p_j, p_meff, nb_xi, disk, touching, pin):
+    """Records of the listed pairs whose disks touch, in the order of
+    :func:`partition_pairs`; returns their number, or −1 if they do not fit in
+    the buffers (then nothing but the zeroed histories has changed).
 
     ``touching[c]`` = the list index k of record c; the history of a pair that
     does not touch is zeroed here (as in :func:`pair_rows`).
     """
     c = 0
     cap = touching.shape[0]
-    for k in range(nb_i.shape[0]):
-        i = nb_i[k]
-        j = nb_j[k]
+    for q in range(perm.shape[0]):
+        i = p_i[q]
+        j = p_j[q]
         dx = disk[i, 0] - disk[j, 0]
         dy = disk[i, 1] - disk[j, 1]
         ri = disk[i, 4]
         rj = disk[j, 4]
         rs = ri + rj
+        k = perm[q]
         if dx * dx + dy * dy >= rs * rs:
             nb_xi[k, 0] = 0.0
             nb_xi[k, 1] = 0.0
@@ -243,7 +293,7 @@ def pair_gather(nb_i, nb_j, nb_xi, meff, disk, touching, pin):
         pin[4, c] = disk[i, 2] - disk[j, 2]
         pin[5, c] = disk[i, 3] - disk[j, 3]
         pin[6, c] = ri * disk[i, 5] + rj * disk[j, 5]
-        pin[7, c] = meff[k]
+        pin[7, c] = p_meff[q]
         pin[8, c] = nb_xi[k, 0]
         pin[9, c] = nb_xi[k, 1]
         touching[c] = k
@@ -288,7 +338,8 @@ def pair_law(nc, pin, pout, kn, kt, gn, xgt, mu, olim, dt):
 @njit(cache=True)
 def pair_scatter(nc, touching, nb_i, nb_j, nb_xi, pout, frc, trq, f_ext, t_ext, ext, load):
     """frc/trq = external loads (zero unless ``ext``) + the forces of :func:`pair_law`,
-    summed in the order of :func:`pair_rows`; the histories written back.
+    summed in record order (a disk's pairs in list order, as in :func:`pair_rows`,
+    unless a contact formed since :func:`partition_pairs`); the histories written back.
 
     The sums run in ``load`` (N, ≥ 3) = (F_x, F_y, τ) per disk, one cache line
     per disk j instead of two (frc and trq), and are copied out at the end.
@@ -515,7 +566,8 @@ def wall_range(c0, c1, pos, vel, omg, rad, mass, frc, trq, wall_kind, wall_geom,
 @njit(cache=True)
 def compute_forces(pos, vel, omg, rad, mass, frc, trq, f_ext, t_ext,
                    nb_start, nb_j, nb_xi, nb_rm, wall_kind, wall_geom, wc_n, wc_idx, wc_start,
-                   wc_seg, segs, w_xi, law, dt, update, ext, nb_i, touching, pin, pout, disk):
+                   wc_seg, segs, w_xi, law, dt, update, ext, nb_i, touching, pin, pout, disk,
+                   perm, p_i, p_j, p_meff):
     """All contact and wall forces and torques, serially; returns a status code.
 
     ``frc`` (N, 2) and ``trq`` (N,) are overwritten, external loads included
@@ -523,7 +575,9 @@ def compute_forces(pos, vel, omg, rad, mass, frc, trq, f_ext, t_ext,
     ``nb_rm`` and ``nb_i`` hold the pair constants and rows of
     :func:`pair_constants`; ``touching`` (P,) int32, ``pin`` (PAIR_IN, P),
     ``pout`` (PAIR_OUT, P) and ``disk`` (N, DISK_REC) are the buffers of the
-    three-sweep pass (every MD and FIRE step: ``update``); a force evaluation that leaves the
+    three-sweep pass (every MD and FIRE step: ``update``), which visits the pairs
+    in the order ``perm`` of :func:`partition_pairs` (``p_i``, ``p_j``, ``p_meff``
+    its disks and m_eff); a force evaluation that leaves the
     history alone, or whose touching pairs outnumber the buffers (more than 4
     per disk), takes :func:`pair_rows`.
     """
@@ -532,7 +586,7 @@ def compute_forces(pos, vel, omg, rad, mass, frc, trq, f_ext, t_ext,
     if update:
         m = nb_start[n]
         pack_disks(pos, vel, omg, rad, disk)
-        nc = pair_gather(nb_i[:m], nb_j, nb_xi, nb_rm[1], disk, touching, pin)
+        nc = pair_gather(perm[:m], p_i, p_j, p_meff, nb_xi, disk, touching, pin)
     if nc >= 0:
         nbad = pair_law(nc, pin, pout, law[LAW_KN], law[LAW_KT], law[LAW_GN], law[LAW_XGT],
                         law[LAW_MU], law[LAW_OVERLAP_LIMIT], dt)

@@ -194,6 +194,10 @@ class DiskSystem:
         self.pair_in = np.zeros((_PAIR_IN, pcap))
         self.pair_out = np.zeros((_PAIR_OUT, pcap))
         self.disk_rec = np.zeros((n, _DISK_REC))
+        self.pair_perm = np.zeros(cap, dtype=np.int32)  # its order of the pairs
+        self.pair_pi = np.zeros(cap, dtype=np.int32)
+        self.pair_pj = np.zeros(cap, dtype=np.int32)
+        self.pair_meff = np.zeros(cap)
         self.threads = threads
         self.order = np.zeros(n, dtype=np.int64)
         self.itmp = np.zeros(n, dtype=np.int64)
@@ -299,7 +303,8 @@ class DiskSystem:
                  self.grid, self.cell_rank, self.cell_start, self.order, self.itmp, self.ftmp,
                  self.counters, self.nb_rm, self.par_bounds, self.par_cross_start,
                  self.par_cross, self.par_spill, self.par_wc_bounds, self.par_stat, self.nb_i,
-                 self.touching, self.pair_in, self.pair_out, self.disk_rec)
+                 self.touching, self.pair_in, self.pair_out, self.disk_rec, self.pair_perm,
+                 self.pair_pi, self.pair_pj, self.pair_meff)
         wall = (self.wall_state, self.wall_geom, self.wc_idx, self.wc_start, self.wc_seg,
                 self.segs, self.seg_cell_start, self.seg_cell)
         return particles, nlist, wall
