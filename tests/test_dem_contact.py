@@ -181,6 +181,8 @@ def _assert_force_pass_matches_pair_rows(s, k, ext):
     """The serial force pass (history advanced) against pair_rows on copies of s's state."""
     st_ref, frc, trq, xi = _pair_rows_on_copy(s, k)
     assert k._forces_all(*s._tuples(), s.law_array, s.dt, True, ext) == st_ref == 0
+    assert s.counters[3] == 1  # the histories are in the pass's own order ...
+    k._history_back(*s._tuples()[:2])  # ... until put back in the list
     # the same operations on each pair; only which products LLVM fuses into FMAs
     # differs between the vector and the scalar code, and a disk whose pairs are
     # split by the touching-first order sums them in another order (a few ulp)
@@ -226,6 +228,8 @@ def test_pair_order_puts_touching_pairs_first_in_list_order():
     np.testing.assert_array_equal(s.pair_pi[:m], s.nb_i[perm])
     np.testing.assert_array_equal(s.pair_pj[:m], s.nb_j[perm])
     np.testing.assert_array_equal(s.pair_meff[:m], s.nb_rm[1, perm])
+    np.testing.assert_array_equal(s.pair_xi[:m], s.nb_xi[perm])
+    assert np.any(s.pair_xi[:m] != 0)
 
 
 def test_serial_force_pass_matches_pair_rows_after_contacts_changed():
@@ -258,6 +262,9 @@ def test_serial_force_pass_falls_back_when_contacts_overflow_its_buffers():
     np.testing.assert_array_equal(s.frc, frc)
     np.testing.assert_array_equal(s.trq, trq)  # pair_rows itself: bit for bit
     np.testing.assert_array_equal(s.nb_xi, xi)
+    m = int(s.nb_start[s.n])  # the list holds the histories, the pass's copies follow
+    assert s.counters[3] == 0
+    np.testing.assert_array_equal(s.pair_xi[:m], s.nb_xi[s.pair_perm[:m]])
 
 
 def test_mirrored_kernel_constants():

@@ -41,6 +41,7 @@ from screenfem.dem._kernels_contact import (  # noqa: F401  (re-exported entry p
     add_spills,
     has_external,
     pair_constants,
+    history_back,
     pair_rows,
     partition_pairs,
     wall_range,
@@ -64,17 +65,18 @@ def kinetic_energy(vel, omg, mass, inertia):
 #   nlist     = (nb_start, nb_j, nb_xi, old_start, old_j, old_xi,
 #                grid, cell_rank, cell_start, order, itmp, ftmp, counters, nb_rm,
 #                bounds, cross_start, cross, spill, wc_bounds, stat, nb_i, touching,
-#                pair_in, pair_out, disk, perm, p_i, p_j, p_meff)
+#                pair_in, pair_out, disk, perm, p_i, p_j, p_meff, p_xi)
 #   wall      = (kind_and_count, wall_geom, wc_idx, wc_start, wc_seg, segs,
 #                seg_cell_start, seg_cell)
-# counters = int64[4]: (pairs needed, wall entries needed, rebuilds, unused);
+# counters = int64[4]: (pairs needed, wall entries needed, rebuilds, histories pending:
+# 1 while the serial force pass holds them in p_xi, see _history_back);
 # kind_and_count = int64[2]: (wall kind, number of wall candidates).
 # nb_rm (2, cap): pair constants (R_eff, m_eff), nb_i (cap,) int32 the row of each
 # pair, see pair_constants; touching (P,) int32, pair_in (PAIR_IN, P),
 # pair_out (PAIR_OUT, P), P: room for min(list capacity, 4N + 16) records, padded
 # (system._record_rows), disk (N, DISK_REC), and perm, p_i, p_j (cap,) int32, p_meff
-# (cap,), the order of its pairs (partition_pairs, redone with the pair constants):
-# buffers of the serial force pass (compute_forces).
+# (cap,), p_xi (cap, 2), its pairs in the order it works in (partition_pairs, redone
+# with the pair constants): buffers of the serial force pass (compute_forces).
 # Threads: T = len(bounds) − 1 chunks of rows (see make_chunks); T = 1 is the
 # serial path.  With T > 1 each chunk computes its rows' pair forces into its
 # own disks and spills the reactions on later chunks' disks into spill[k];
@@ -91,8 +93,9 @@ def _rebuild_all(particles, nlist, wall, skin):
     (nb_start, nb_j, nb_xi, old_start, old_j, old_xi,
      grid, cell_rank, cell_start, order, itmp, ftmp, counters, nb_rm,
      bounds, cross_start, cross, spill, wc_bounds, stat, nb_i, touching, pair_in,
-     pair_out, disk, perm, p_i, p_j, p_meff) = nlist
+     pair_out, disk, perm, p_i, p_j, p_meff, p_xi) = nlist
     kind_and_count, wall_geom, wc_idx, wc_start, wc_seg, segs, seg_cell_start, seg_cell = wall
+    _history_back(particles, nlist)  # the rebuild carries the list's histories over
     st, k, nc, m = rebuild(pos, vel, omg, rad, mass, inertia, frc, trq, f_ext, t_ext, ids, w_xi,
                            x_ref, nb_start, nb_j, nb_xi, old_start, old_j, old_xi,
                            grid, cell_rank, cell_start, order, itmp, ftmp,
@@ -108,20 +111,30 @@ def _rebuild_all(particles, nlist, wall, skin):
 
 
 @njit(cache=True)
+def _history_back(particles, nlist):
+    """The histories back into the list (``nb_xi``) if the serial force pass holds them."""
+    counters = nlist[12]
+    if counters[3] != 0:
+        history_back(nlist[0][particles[0].shape[0]], nlist[25], nlist[29], nlist[2])
+        counters[3] = 0
+
+
+@njit(cache=True)
 def _prepare(particles, nlist, wall):
     """Pair constants of the current list and the order its pairs are worked in:
     chunks for threads, else the serial pass's touching-first order
     (:func:`partition_pairs`); after every rebuild and on entry to a stepping loop."""
+    _history_back(particles, nlist)
     pos, rad, mass = particles[0], particles[3], particles[4]
-    nb_start, nb_j, nb_rm, nb_i = nlist[0], nlist[1], nlist[13], nlist[20]
+    nb_start, nb_j, nb_xi, nb_rm, nb_i = nlist[0], nlist[1], nlist[2], nlist[13], nlist[20]
     pair_constants(nb_start, nb_j, rad, mass, nb_rm, nb_i)
     if nlist[14].shape[0] > 2:
         make_chunks(nb_start, nb_j, wall[2], wall[0][1], nlist[14], nlist[15], nlist[16],
                     nlist[18])
     else:
         m = nb_start[pos.shape[0]]
-        partition_pairs(nb_i[:m], nb_j, nb_rm[1], pos, rad, nlist[25], nlist[26], nlist[27],
-                        nlist[28])
+        partition_pairs(nb_i[:m], nb_j, nb_rm[1], nb_xi, pos, rad, nlist[25], nlist[26],
+                        nlist[27], nlist[28], nlist[29])
 
 
 @njit(cache=True)
@@ -132,8 +145,8 @@ def _forces_all(particles, nlist, wall, law, dt, update, ext):
     return compute_forces(pos, vel, omg, rad, mass, frc, trq, f_ext, t_ext,
                           nb_start, nb_j, nb_xi, nb_rm, kind_and_count[0], wall_geom,
                           kind_and_count[1], wc_idx, wc_start, wc_seg, segs, w_xi, law, dt,
-                          update, ext, nlist[20], nlist[21], nlist[22], nlist[23], nlist[24],
-                          nlist[25], nlist[26], nlist[27], nlist[28])
+                          update, ext, nlist[21], nlist[22], nlist[23], nlist[24], nlist[25],
+                          nlist[26], nlist[27], nlist[28], nlist[29], nlist[12][3:])
 
 
 @njit(cache=True)
@@ -274,6 +287,14 @@ def _forces_any(particles, nlist, wall, law, dt, update, ext):
 
 @njit(cache=True)
 def run_md(particles, nlist, wall, law, skin, nsteps, drag):
+    """:func:`_run_md`, the histories back in the list on return."""
+    st, steps = _run_md(particles, nlist, wall, law, skin, nsteps, drag)
+    _history_back(particles, nlist)
+    return st, steps
+
+
+@njit(cache=True)
+def _run_md(particles, nlist, wall, law, skin, nsteps, drag):
     """Velocity-Verlet (LAMMPS ``nve/sphere disc``) for ``nsteps``; forces valid on entry.
 
     ``drag`` (1/s) is a global viscous damping applied exactly, v ← v·e^{−drag·dt/2}
@@ -347,6 +368,14 @@ def residuals(frc, trq):
 
 @njit(cache=True)
 def run_fire(particles, nlist, wall, law, skin, fp, fs, ftol, ttol, nsteps):
+    """:func:`_run_fire`, the histories back in the list on return."""
+    st, steps = _run_fire(particles, nlist, wall, law, skin, fp, fs, ftol, ttol, nsteps)
+    _history_back(particles, nlist)
+    return st, steps
+
+
+@njit(cache=True)
+def _run_fire(particles, nlist, wall, law, skin, fp, fs, ftol, ttol, nsteps):
     """FIRE 2.0 (Guénolé et al., Comput. Mater. Sci. 175, 109584 (2020),
     doi:10.1016/j.commatsci.2020.109584) on translations and rotations.
 

@@ -181,12 +181,17 @@ def pair_constants(nb_start, nb_j, rad, mass, nb_rm, nb_i):
 # m_eff from a row of its own; the scatter sums into per-disk (F, τ) records:
 # the whole pass 3–7 % faster at N = 1000–16000 (measured in one process
 # against the four arrays), with bit-identical results.
-# The gather visits the pairs touching-first (partition_pairs, redone at every
-# rebuild and kernel entry), so that its touching test is predicted: in list
-# order it mispredicted for about a third of the pairs, and once disk j's record
-# misses L2 (N ≥ 16000) every mispredict waited for that load. Gather alone,
-# jammed packings, ns per disk at N = 1000 / 4000 / 16000 / 64000: 12.4 / 13.5 /
-# 25.7 / 36.1 in list order, 11.4 / 12.9 / 13.5 / 13.2 touching-first.
+# The pass visits the pairs touching-first (partition_pairs, redone at every
+# rebuild and kernel entry), so that the gather's touching test is predicted:
+# in list order it mispredicted for about a third of the pairs, and once disk
+# j's record misses L2 (N ≥ 16000) every mispredict waited for that load. The
+# pairs' disks, m_eff and histories are copied into that order (p_i, p_j,
+# p_meff, p_xi), so that the pass reads them in sequence; the histories go back
+# to the list when a stepping loop returns or rebuilds (history_back). Gather
+# alone, jammed packings, ns per disk at N = 1000 / 4000 / 16000 / 64000: 12.4 /
+# 13.5 / 25.7 / 36.1 in list order, 11.4 / 12.9 / 13.5 / 13.2 touching-first
+# (one process); through the pair's list index instead of copies, 16 / 17–18 /
+# 17–19 / 19 (and 10 % slower on the hot lattice, where few pairs touch).
 # ---------------------------------------------------------------------------
 #: Fields of a record of pair_gather / pair_law (rows of ``pin``): dx, dy, r_i,
 #: r_j, v_x, v_y, r_i ω_i + r_j ω_j, m_eff, ξ_x, ξ_y (R_eff is recomputed from
@@ -227,13 +232,15 @@ def _touches(i, j, pos, rad):
 
 
 @njit(cache=True)
-def partition_pairs(nb_i, nb_j, meff, pos, rad, perm, p_i, p_j, p_meff):
-    """The order in which :func:`pair_gather` visits the listed pairs: those
+def partition_pairs(nb_i, nb_j, meff, nb_xi, pos, rad, perm, p_i, p_j, p_meff, p_xi):
+    """The order in which the serial force pass visits the listed pairs: those
     touching now first, then the others, each part in list order.
 
-    ``perm[q]`` (int32, as long as ``nb_i``) is the list index of the q-th pair
-    visited, ``p_i``, ``p_j``, ``p_meff`` its disks and m_eff, stored in that
-    order.  Returns the number of touching pairs.  In a packing, contacts form
+    ``perm[q]`` (int32) is the list index of the q-th pair visited; ``p_i``,
+    ``p_j``, ``p_meff`` and ``p_xi`` (as long as ``nb_i``, the listed pairs)
+    hold its disks, m_eff and history in that order: the force pass works on
+    these alone, and :func:`history_back` returns the histories to the list.
+    Returns the number of touching pairs.  In a packing, contacts form
     and break rarely between two calls (every list rebuild and every entry to a
     stepping loop), so the gather's touching test then almost always takes the
     branch it took for the pair before.
@@ -257,21 +264,33 @@ def partition_pairs(nb_i, nb_j, meff, pos, rad, perm, p_i, p_j, p_meff):
         p_i[q] = i
         p_j[q] = j
         p_meff[q] = meff[k]
+        p_xi[q, 0] = nb_xi[k, 0]
+        p_xi[q, 1] = nb_xi[k, 1]
     return nt
 
 
 @njit(cache=True)
-def pair_gather(perm, p_i, p_j, p_meff, nb_xi, disk, touching, pin):
-    """Records of the listed pairs whose disks touch, in the order of
-    :func:`partition_pairs`; returns their number, or −1 if they do not fit in
-    the buffers (then nothing but the zeroed histories has changed).
+def history_back(m, perm, p_xi, nb_xi):
+    """``nb_xi`` (list order) = the histories ``p_xi`` of the first ``m`` pairs in
+    the order of :func:`partition_pairs`."""
+    for q in range(m):
+        k = perm[q]
+        nb_xi[k, 0] = p_xi[q, 0]
+        nb_xi[k, 1] = p_xi[q, 1]
 
-    ``touching[c]`` = the list index k of record c; the history of a pair that
-    does not touch is zeroed here (as in :func:`pair_rows`).
+
+@njit(cache=True)
+def pair_gather(p_i, p_j, p_meff, p_xi, disk, touching, pin):
+    """Records of the pairs (in the order of :func:`partition_pairs`) whose disks
+    touch; returns their number, or −1 if they do not fit in the buffers (then
+    nothing but the zeroed histories has changed).
+
+    ``touching[c]`` = the index q of record c's pair; the history of a pair
+    that does not touch is zeroed here (as in :func:`pair_rows`).
     """
     c = 0
     cap = touching.shape[0]
-    for q in range(perm.shape[0]):
+    for q in range(p_i.shape[0]):
         i = p_i[q]
         j = p_j[q]
         dx = disk[i, 0] - disk[j, 0]
@@ -279,10 +298,9 @@ def pair_gather(perm, p_i, p_j, p_meff, nb_xi, disk, touching, pin):
         ri = disk[i, 4]
         rj = disk[j, 4]
         rs = ri + rj
-        k = perm[q]
         if dx * dx + dy * dy >= rs * rs:
-            nb_xi[k, 0] = 0.0
-            nb_xi[k, 1] = 0.0
+            p_xi[q, 0] = 0.0
+            p_xi[q, 1] = 0.0
             continue
         if c == cap:
             return -1
@@ -294,9 +312,9 @@ def pair_gather(perm, p_i, p_j, p_meff, nb_xi, disk, touching, pin):
         pin[5, c] = disk[i, 3] - disk[j, 3]
         pin[6, c] = ri * disk[i, 5] + rj * disk[j, 5]
         pin[7, c] = p_meff[q]
-        pin[8, c] = nb_xi[k, 0]
-        pin[9, c] = nb_xi[k, 1]
-        touching[c] = k
+        pin[8, c] = p_xi[q, 0]
+        pin[9, c] = p_xi[q, 1]
+        touching[c] = q
         c += 1
     return c
 
@@ -339,7 +357,9 @@ def pair_law(nc, pin, pout, kn, kt, gn, xgt, mu, olim, dt):
 def pair_scatter(nc, touching, nb_i, nb_j, nb_xi, pout, frc, trq, f_ext, t_ext, ext, load):
     """frc/trq = external loads (zero unless ``ext``) + the forces of :func:`pair_law`,
     summed in record order (a disk's pairs in list order, as in :func:`pair_rows`,
-    unless a contact formed since :func:`partition_pairs`); the histories written back.
+    unless a contact formed since :func:`partition_pairs`); the histories written
+    back.  ``nb_i``, ``nb_j``, ``nb_xi`` are the pairs' disks and histories in
+    the order ``touching`` indexes (those of :func:`pair_gather`).
 
     The sums run in ``load`` (N, ≥ 3) = (F_x, F_y, τ) per disk, one cache line
     per disk j instead of two (frc and trq), and are copied out at the end.
@@ -566,36 +586,45 @@ def wall_range(c0, c1, pos, vel, omg, rad, mass, frc, trq, wall_kind, wall_geom,
 @njit(cache=True)
 def compute_forces(pos, vel, omg, rad, mass, frc, trq, f_ext, t_ext,
                    nb_start, nb_j, nb_xi, nb_rm, wall_kind, wall_geom, wc_n, wc_idx, wc_start,
-                   wc_seg, segs, w_xi, law, dt, update, ext, nb_i, touching, pin, pout, disk,
-                   perm, p_i, p_j, p_meff):
+                   wc_seg, segs, w_xi, law, dt, update, ext, touching, pin, pout, disk,
+                   perm, p_i, p_j, p_meff, p_xi, pending):
     """All contact and wall forces and torques, serially; returns a status code.
 
     ``frc`` (N, 2) and ``trq`` (N,) are overwritten, external loads included
     if ``ext`` (else they are taken as zero, see :func:`has_external`).
-    ``nb_rm`` and ``nb_i`` hold the pair constants and rows of
-    :func:`pair_constants`; ``touching`` (P,) int32, ``pin`` (PAIR_IN, P),
-    ``pout`` (PAIR_OUT, P) and ``disk`` (N, DISK_REC) are the buffers of the
-    three-sweep pass (every MD and FIRE step: ``update``), which visits the pairs
-    in the order ``perm`` of :func:`partition_pairs` (``p_i``, ``p_j``, ``p_meff``
-    its disks and m_eff); a force evaluation that leaves the
-    history alone, or whose touching pairs outnumber the buffers (more than 4
-    per disk), takes :func:`pair_rows`.
+    ``nb_rm`` holds the pair constants of :func:`pair_constants`.
+    ``touching`` (P,) int32, ``pin`` (PAIR_IN, P), ``pout`` (PAIR_OUT, P) and
+    ``disk`` (N, DISK_REC) are the buffers of the three-sweep pass (every MD
+    and FIRE step: ``update``). It works on the pairs in the order of
+    :func:`partition_pairs` (``perm``, ``p_i``, ``p_j``, ``p_meff``, ``p_xi``)
+    and sets ``pending[0]`` = 1: the histories are then those in ``p_xi``, and
+    the caller runs :func:`history_back` before anything reads ``nb_xi``.  A
+    force evaluation that leaves the history alone, or whose touching pairs
+    outnumber the buffers (more than 4 per disk), takes :func:`pair_rows`.
     """
     n = pos.shape[0]
     nc = -1
     if update:
         m = nb_start[n]
         pack_disks(pos, vel, omg, rad, disk)
-        nc = pair_gather(perm[:m], p_i, p_j, p_meff, nb_xi, disk, touching, pin)
+        nc = pair_gather(p_i[:m], p_j, p_meff, p_xi, disk, touching, pin)
+        pending[0] = 1
     if nc >= 0:
         nbad = pair_law(nc, pin, pout, law[LAW_KN], law[LAW_KT], law[LAW_GN], law[LAW_XGT],
                         law[LAW_MU], law[LAW_OVERLAP_LIMIT], dt)
         # the disk records are done with after the gather: the scatter sums into them
-        pair_scatter(nc, touching, nb_i, nb_j, nb_xi, pout, frc, trq, f_ext, t_ext, ext, disk)
+        pair_scatter(nc, touching, p_i, p_j, p_xi, pout, frc, trq, f_ext, t_ext, ext, disk)
         st = STATUS_BLOWUP if nbad > 0 else STATUS_OK
     else:
+        if pending[0] != 0:
+            history_back(nb_start[n], perm, p_xi, nb_xi)
+            pending[0] = 0
         st = pair_rows(0, n, pos, vel, omg, rad, frc, trq, f_ext, t_ext, nb_start, nb_j, nb_xi,
                        nb_rm, w_xi, law, dt, update, ext)
+        if update:  # the pass's own copies follow
+            for q in range(nb_start[n]):
+                p_xi[q, 0] = nb_xi[perm[q], 0]
+                p_xi[q, 1] = nb_xi[perm[q], 1]
     sw = wall_range(0, wc_n, pos, vel, omg, rad, mass, frc, trq, wall_kind, wall_geom, wc_idx,
                     wc_start, wc_seg, segs, w_xi, law, dt, update)
     return st if st != STATUS_OK else sw

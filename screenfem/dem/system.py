@@ -198,6 +198,7 @@ class DiskSystem:
         self.pair_pi = np.zeros(cap, dtype=np.int32)
         self.pair_pj = np.zeros(cap, dtype=np.int32)
         self.pair_meff = np.zeros(cap)
+        self.pair_xi = np.zeros((cap, 2))
         self.threads = threads
         self.order = np.zeros(n, dtype=np.int64)
         self.itmp = np.zeros(n, dtype=np.int64)
@@ -304,7 +305,7 @@ class DiskSystem:
                  self.counters, self.nb_rm, self.par_bounds, self.par_cross_start,
                  self.par_cross, self.par_spill, self.par_wc_bounds, self.par_stat, self.nb_i,
                  self.touching, self.pair_in, self.pair_out, self.disk_rec, self.pair_perm,
-                 self.pair_pi, self.pair_pj, self.pair_meff)
+                 self.pair_pi, self.pair_pj, self.pair_meff, self.pair_xi)
         wall = (self.wall_state, self.wall_geom, self.wc_idx, self.wc_start, self.wc_seg,
                 self.segs, self.seg_cell_start, self.seg_cell)
         return particles, nlist, wall
