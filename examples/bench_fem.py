@@ -350,6 +350,9 @@ def interpolated(found, known, timed, target, max_degree=99):
         else:
             w = math.log(f["l2"] / target) / math.log(f["l2"] / e_ok)
             est = math.exp((1 - w) * math.log(f["seconds"]) + w * math.log(t_ok))
+            # the coarser point has one search timing only: a slow moment of the
+            # machine must not make a mesh between the two cost more than the finer one
+            est = min(est, t_ok)
         if best is None or est < best["seconds"]:
             best = dict(degree=k, seconds=est)
     return best
