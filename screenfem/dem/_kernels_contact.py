@@ -280,6 +280,16 @@ def history_back(m, perm, p_xi, nb_xi):
 
 
 @njit(cache=True)
+def history_forth(m, perm, nb_xi, p_xi):
+    """The inverse of :func:`history_back`: ``p_xi`` = the list's histories in the
+    order of :func:`partition_pairs`."""
+    for q in range(m):
+        k = perm[q]
+        p_xi[q, 0] = nb_xi[k, 0]
+        p_xi[q, 1] = nb_xi[k, 1]
+
+
+@njit(cache=True)
 def pair_gather(p_i, p_j, p_meff, p_xi, disk, touching, pin):
     """Records of the pairs (in the order of :func:`partition_pairs`) whose disks
     touch; returns their number, or −1 if they do not fit in the buffers (then
@@ -622,9 +632,7 @@ def compute_forces(pos, vel, omg, rad, mass, frc, trq, f_ext, t_ext,
         st = pair_rows(0, n, pos, vel, omg, rad, frc, trq, f_ext, t_ext, nb_start, nb_j, nb_xi,
                        nb_rm, w_xi, law, dt, update, ext)
         if update:  # the pass's own copies follow
-            for q in range(nb_start[n]):
-                p_xi[q, 0] = nb_xi[perm[q], 0]
-                p_xi[q, 1] = nb_xi[perm[q], 1]
+            history_forth(nb_start[n], perm, nb_xi, p_xi)
     sw = wall_range(0, wc_n, pos, vel, omg, rad, mass, frc, trq, wall_kind, wall_geom, wc_idx,
                     wc_start, wc_seg, segs, w_xi, law, dt, update)
     return st if st != STATUS_OK else sw
