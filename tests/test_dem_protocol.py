@@ -34,9 +34,41 @@ def compressed():
 
 
 def test_compress_reaches_target_pressure(compressed):
-    assert compressed.method is CompressionMethod.HERTZ_SCALING
+    assert compressed.method is CompressionMethod.FRICTIONLESS
     assert abs(compressed.pressure / PARAMS.pressure - 1) <= PARAMS.pressure_tol
     assert 0.7 < compressed.packing.packing_fraction < 0.86
+    # the final packing is frictional: its law is the protocol's
+    assert compressed.params.law.mu == 0.5
+
+
+def test_frictionless_preparation_is_denser_and_better_connected():
+    # the frictionless stage reaches random close packing; frictional compression stops
+    # loose, friction-stabilised (N = 1000: phi 0.829 / 0.783, z 3.92 / 3.15, measured)
+    loose = compress(random_packing(300, seed=SEED),
+                     dataclasses.replace(PARAMS, method=CompressionMethod.HERTZ_SCALING))
+    dense = compress(random_packing(300, seed=SEED), PARAMS)
+    assert dense.packing.packing_fraction > loose.packing.packing_fraction + 0.02
+    assert dense.coordination > 3.6 > 3.3 > loose.coordination
+    assert dense.rattler_fraction < 0.5 * loose.rattler_fraction
+    assert abs(loose.pressure / PARAMS.pressure - 1) <= PARAMS.pressure_tol
+
+
+def test_recorded_packing_quantities(compressed):
+    net = compressed.contacts
+    assert compressed.mean_overlap == pytest.approx(net.pair_forces[:, 3].mean(), rel=1e-15)
+    # z of the non-rattlers, counted by hand
+    live = ~compressed.rattlers
+    z = np.zeros(compressed.packing.n)
+    for i, j in net.pairs:
+        if live[i] and live[j]:
+            z[i] += 1
+            z[j] += 1
+    for i in net.wall_disks:
+        z[i] += 1
+    assert compressed.coordination == pytest.approx(z[live].mean(), rel=1e-15)
+    st = compressed.stats()
+    assert st["mean_overlap"] == compressed.mean_overlap
+    assert st["method"] == "frictionless"
 
 
 def test_fire_reaches_tolerance(compressed):
@@ -75,13 +107,15 @@ def test_inflation_result(compressed):
     k = res.inflated
     assert res.radii[k] == res.radii.max()
     assert not res.rattlers[k]
-    assert res.d0 == pytest.approx(0.1 * res.r_in)
+    # default: one mean overlap
+    assert res.d0 == pytest.approx(compressed.mean_overlap, rel=1e-15)
+    assert res.check.d0_overlaps == pytest.approx(1.0)
     assert res.r_out == pytest.approx(compressed.packing.container.radius)
     # the chosen disk is the non-rattling large disk nearest the centre
     large = (res.radii == res.radii.max()) & ~res.rattlers
     dist = np.linalg.norm(res.positions_before - res.center, axis=1)
     assert dist[k] == dist[large].min()
-    assert np.abs(res.displacement).max() > 1e-3
+    assert np.abs(res.displacement).max() > 0.5 * res.d0
     assert res.positions_deflated is not None
     assert res.residual_displacement.shape == (n, 2)
 
@@ -137,16 +171,35 @@ def test_threaded_protocol_is_reproducible_and_reaches_the_target():
     assert abs(ref.pressure - PARAMS.pressure) <= PARAMS.pressure_tol * PARAMS.pressure
 
 
-def test_resume_is_bit_for_bit(tmp_path):
+@pytest.mark.parametrize("method", list(CompressionMethod)[:2] + [CompressionMethod.FRICTIONLESS])
+def test_resume_is_bit_for_bit(tmp_path, method):
     ckpt = tmp_path / "run.ckpt.npz"
-    ref = compress(random_packing(80, seed=SEED), PARAMS)
-    with pytest.raises(KeyboardInterrupt):
-        compress(random_packing(80, seed=SEED), PARAMS, checkpoint=ckpt, checkpoint_every=0.0,
-                 progress=_Interrupt(60))
+    params = dataclasses.replace(PARAMS, method=method)
+    if method is CompressionMethod.PAPER:
+        params = dataclasses.replace(params, paper_factor=1.01)
+    ref = compress(random_packing(80, seed=SEED), params)
+    for after in (20, 60, 200):  # interrupted early, mid-way and (frictionless) after the switch
+        with pytest.raises(KeyboardInterrupt):
+            compress(random_packing(80, seed=SEED), params, checkpoint=ckpt,
+                     checkpoint_every=0.0, progress=_Interrupt(after), resume=True)
     assert ckpt.exists()
-    res = compress(random_packing(80, seed=SEED), PARAMS, checkpoint=ckpt, resume=True)
+    res = compress(random_packing(80, seed=SEED), params, checkpoint=ckpt, resume=True)
     np.testing.assert_array_equal(res.packing.positions, ref.packing.positions)
     assert res.fire_steps == ref.fire_steps
+
+
+def test_inflation_resume_reaches_the_same_verdict(tmp_path, compressed):
+    ckpt = tmp_path / "inflate.ckpt.npz"
+    ref = inflate_center(compressed)
+    for after in (5, 400, 1500):  # in the reference ramp, the main ramp, the deflation
+        with pytest.raises(KeyboardInterrupt):
+            inflate_center(compressed, checkpoint=ckpt, checkpoint_every=0.0,
+                           progress=_Interrupt(after), resume=True)
+    res = inflate_center(compressed, checkpoint=ckpt, resume=True)
+    np.testing.assert_array_equal(res.positions_after, ref.positions_after)
+    np.testing.assert_array_equal(res.positions_deflated, ref.positions_deflated)
+    np.testing.assert_array_equal(res.positions_reference, ref.positions_reference)
+    assert res.check == ref.check
 
 
 def test_resume_rejects_other_parameters(tmp_path):
@@ -170,6 +223,7 @@ def test_polygon_container_protocol():
     assert res.contacts.pressure_virial == pytest.approx(res.contacts.pressure_wall, rel=0.05)
     inf = inflate_center(res, deflate=False)
     assert inf.outline.shape == (200, 2)
+    assert inf.check.verdict == "response"
 
 
 def test_paper_protocol_records_method():

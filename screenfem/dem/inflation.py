@@ -1,20 +1,100 @@
-"""Inflating the large disk nearest the centre and relaxing (the paper's experiment)."""
+"""Inflating the large disk nearest the centre and relaxing (the paper's experiment).
+
+Every inflation is gated (:mod:`screenfem.dem.gate`): besides the inflation
+by d0, the same packing is inflated from the same state by the reference
+d0_ref = min(d0/2, δ̄) (:func:`reference_d0`) to measure linearity, and
+deflated back to r_in to measure how much of the displacement is plastic.
+"""
 
 from __future__ import annotations
 
+import math
 import os
 
 import numpy as np
 
+from screenfem.dem.gate import linearity as _linearity
+from screenfem.dem.gate import deflation_fractions, response_check
 from screenfem.dem.progress import Progress
-from screenfem.dem.protocol import _Driver, _load, system_from
-from screenfem.dem.results import CompressionResult, InflationResult
+from screenfem.dem.protocol import _Driver, _load, _min_contacts, system_from
+from screenfem.dem.results import (
+    CompressionResult,
+    InflationResult,
+    find_rattlers,
+    mean_coordination,
+)
 
-__all__ = ["inflate_center"]
+__all__ = ["central_disk", "inflate_center", "reference_d0", "resolve_d0"]
+
+
+def central_disk(compressed: CompressionResult, skip_rattlers: bool = True) -> int:
+    """Index of the large disk nearest the container centre (not a rattler if possible)."""
+    radii = compressed.packing.radii
+    n = radii.shape[0]
+    center = np.array(compressed.packing.container.center)
+    large = radii > 0.5 * (radii.min() + radii.max()) if radii.max() > radii.min() else \
+        np.ones(n, dtype=bool)
+    if skip_rattlers and np.any(large & ~compressed.rattlers):
+        # a rattler carries no force: inflating it probes nothing until it touches
+        large &= ~compressed.rattlers
+    dist = np.linalg.norm(compressed.packing.positions - center, axis=1)
+    return int(np.flatnonzero(large)[np.argmin(dist[large])])
+
+
+def resolve_d0(compressed: CompressionResult, r_in: float, d0: float | None = None,
+               overlaps: float | None = None) -> float:
+    """The inflation in length units, from ``d0``, ``overlaps`` × δ̄ or the params.
+
+    Precedence: ``d0``; ``overlaps`` × :attr:`CompressionResult.mean_overlap`;
+    ``params.d0_overlaps`` × δ̄; ``params.d0_fraction`` × r_in.  Raises
+    ValueError for an inflation the container cannot hold or a deflation
+    through zero radius.
+    """
+    params = compressed.params
+    if d0 is not None and overlaps is not None:
+        raise ValueError("give d0 (length) or overlaps (multiples of the mean overlap), not both")
+    dbar = compressed.mean_overlap
+    if overlaps is None and d0 is None:
+        overlaps = params.d0_overlaps
+    if d0 is None:
+        if overlaps is not None:
+            if not (dbar > 0):
+                raise ValueError("the packing has no contacts: its mean overlap is 0, so "
+                                 "overlaps= cannot set the inflation; give d0")
+            d0 = float(overlaps) * dbar
+        else:
+            d0 = params.d0_fraction * r_in
+    d0 = float(d0)
+    if not (math.isfinite(d0) and d0 != 0):
+        raise ValueError(f"d0={d0!r} is invalid; valid range: finite and non-zero")
+    if not -r_in < d0:
+        raise ValueError(f"d0={d0!r} is invalid; valid range: d0 > -r_in = {-r_in}")
+    pk = compressed.packing
+    free = pk.container.area * (1.0 - pk.packing_fraction)
+    added = math.pi * ((r_in + d0) ** 2 - r_in**2)
+    if added >= free:
+        raise ValueError(
+            f"d0={d0!r} is invalid: it adds {added:.4g} to the disks' area, more than the "
+            f"container's free space {free:.4g}; valid range: d0 < "
+            f"{math.sqrt(r_in**2 + free / math.pi) - r_in:.4g}")
+    return d0
+
+
+def reference_d0(d0: float, mean_overlap: float) -> float:
+    """The companion inflation of the linearity test: min(|d0|/2, δ̄), with d0's sign.
+
+    d0/2 alone is not enough: past ~100 δ̄ the response becomes self-similar
+    again (disks pushed aside), and d0 and d0/2 agree to 8 % at 1000 δ̄ while
+    both are 60 % away from the linear limit (N = 300, measured); δ̄ is inside
+    the linear regime of every jammed packing measured here.
+    """
+    ref = min(0.5 * abs(d0), mean_overlap) if mean_overlap > 0 else 0.5 * abs(d0)
+    return math.copysign(ref, d0)
 
 
 def inflate_center(compressed: CompressionResult, d0: float | None = None, *,
-                   deflate: bool | None = None, skip_rattlers: bool = True,
+                   overlaps: float | None = None, deflate: bool | None = None,
+                   linearity: bool = True, skip_rattlers: bool = True,
                    checkpoint: str | os.PathLike | None = None,
                    resume: bool = False, checkpoint_every: float = 60.0,
                    progress: Progress | None = None) -> InflationResult:
@@ -25,45 +105,55 @@ def inflate_center(compressed: CompressionResult, d0: float | None = None, *,
     compressed
         Output of :func:`compress` (its state carries the contact histories).
     d0
-        Radius increment in length units (default ``params.d0_fraction`` × r_in;
-        negative deflates).
+        Radius increment in length units (negative deflates); see
+        :func:`resolve_d0` for the defaults.
+    overlaps
+        The radius increment as a multiple of the packing's mean overlap δ̄
+        (instead of ``d0``).
     deflate
-        Also shrink it back to r_in and relax (default ``params.deflate``).
+        Also shrink it back to r_in and relax (default ``params.deflate``):
+        the plastic fraction of the response.
+    linearity
+        Also inflate by :func:`reference_d0` from the same state and compare
+        (the linearity of the gate); without it the verdict is at best
+        ``"unchecked"``.
     skip_rattlers
         Choose the nearest large disk that is not a rattler (the paper's
         choice is the nearest large disk; a rattler there would not respond).
+    checkpoint, resume, checkpoint_every, progress
+        As for :func:`compress`.
+
+    Returns
+    -------
+    InflationResult
+        With ``check``, the :class:`~screenfem.dem.gate.ResponseCheck`.
 
     Raises
     ------
     ConvergenceError
         If a relaxation does not converge.
+    ValueError
+        For an inflation that does not fit (see :func:`resolve_d0`).
     """
     params = compressed.params
     deflate = params.deflate if deflate is None else deflate
     packing = compressed.packing
+    container = packing.container
     system = system_from(packing, params)
     progress = Progress() if progress is None else progress
     radii = system.radii
-    container = packing.container
-    center = np.array(container.center)
-    large = radii > 0.5 * (radii.min() + radii.max()) if radii.max() > radii.min() else \
-        np.ones(system.n, dtype=bool)
-    if skip_rattlers and np.any(large & ~compressed.rattlers):
-        # a rattler carries no force: inflating it probes nothing until it touches
-        large &= ~compressed.rattlers
-    dist = np.linalg.norm(system.positions - center, axis=1)
-    k = int(np.flatnonzero(large)[np.argmin(dist[large])])
+    k = central_disk(compressed, skip_rattlers)
     r_in = float(radii[k])
-    d0 = params.d0_fraction * r_in if d0 is None else float(d0)
-    if not (-r_in < d0):
-        raise ValueError(f"d0={d0!r} is invalid; valid range: d0 > -r_in = {-r_in}")
+    d0 = resolve_d0(compressed, r_in, d0, overlaps)
+    d_ref = reference_d0(d0, compressed.mean_overlap)
     before = system.positions
     net0 = system.contacts()
     st = _load(checkpoint, resume, system, params, "inflate") or {
-        "kind": "inflate", "stage": "inflate", "fire_steps": 0, "p": None, "after": None}
+        "kind": "inflate", "stage": "ref" if linearity else "inflate", "fire_steps": 0,
+        "p": None, "after": None}
     drv = _Driver(system, params, st, checkpoint, checkpoint_every, progress)
-    after = deflated = None
-    net1 = None
+    law = params.law
+
     def ramp(stage: str, r_from: float, r_to: float) -> None:
         # quasi-static: the radius moves in small increments of strongly damped MD, so
         # the work of the inflation is dissipated as it is done instead of fluidising a
@@ -87,29 +177,55 @@ def inflate_center(compressed: CompressionResult, d0: float | None = None, *,
         drv.relax(stage)
         st["ramped"] = False
 
+    net1 = None
     try:
+        if st["stage"] == "ref":
+            ramp("reference", r_in, r_in + d_ref)
+            st["ref"] = system.positions.tolist()
+            system.load_state_arrays(packing.state)  # back to the compressed state
+            st["stage"] = "inflate"
+            drv.save()
         if st["stage"] == "inflate":
             ramp("inflate", r_in, r_in + d0)
             st["stage"] = "deflate" if deflate else "done"
             st["after"] = system.positions.tolist()
             net1 = system.contacts()
-            st["p_after"] = net1.pressure_virial / params.law.kn
+            st["p_after"] = net1.pressure_virial / law.kn
+            st["pairs_after"] = net1.pairs.tolist()
+            st["z_after"] = mean_coordination(
+                net1, find_rattlers(net1, system.n, _min_contacts(law)))
             drv.save()
         after = np.array(st["after"])
         if st["stage"] == "deflate":
             ramp("deflate", r_in + d0, r_in)
             st["stage"] = "done"
             drv.save()
-        if deflate:
-            deflated = system.positions
+        deflated = system.positions if deflate else None
     finally:
         drv.progress.close()
     if net1 is None and not deflate:
         net1 = system.contacts()
+    center = np.array(container.center)
+    ref = np.array(st["ref"]) if linearity else None
+    exclude = compressed.rattlers.copy()
+    live = ~exclude
+    live[k] = False
+    lin = None
+    if ref is not None:
+        lin = _linearity(before, after, d0, ref, d_ref, center=before[k], inflated=k,
+                         exclude=exclude, r_in=r_in, r_out=float(container.mean_radius))
+    check = response_check(
+        pressure_before=compressed.pressure, pressure_after=float(st["p_after"]),
+        pairs_before=net0.pairs, pairs_after=np.array(st["pairs_after"]).reshape(-1, 2),
+        coordination_before=compressed.coordination, coordination_after=float(st["z_after"]),
+        friction=law.mu, d0=d0, mean_overlap=compressed.mean_overlap, r_in=r_in,
+        linearity=lin, linearity_d0=d_ref if ref is not None else None,
+        plastic=deflation_fractions(before, after, deflated, live))
     return InflationResult(
         positions_before=before, positions_after=after, radii=radii, inflated=k, r_in=r_in,
         r_out=float(container.mean_radius), d0=d0, center=center,
         rattlers=compressed.rattlers.copy(), pressure=compressed.pressure, params=params,
         outline=container.outline(), contacts_before=net0, contacts_after=net1,
         pressure_after=float(st["p_after"]), positions_deflated=deflated,
-        fire_steps=int(st["fire_steps"]), md_steps=int(st.get("md_steps", 0)))
+        fire_steps=int(st["fire_steps"]), md_steps=int(st.get("md_steps", 0)),
+        check=check, positions_reference=ref, mean_overlap=compressed.mean_overlap)

@@ -25,11 +25,14 @@ from screenfem.dem.system import DiskSystem, FireResult
 
 __all__ = ["CompressionMethod", "ProtocolParams", "compress", "params_to_dict", "system_from"]
 
+#: Smallest container radius, in large-disk radii, that leaves room for a profile.
+MIN_CONTAINER_RATIO = 5.0
+
 
 class CompressionMethod(enum.Enum):
     """How :func:`compress` reaches the target pressure.
 
-    ``HERTZ_SCALING`` (default): grow all disks past jamming to
+    ``HERTZ_SCALING``: grow all disks past jamming to
     ``overshoot`` × target, then run FIRE continuously while rescaling all
     radii every ``control_steps`` with the Hertz law (P ∝ δ^{3/2}), until the
     forces are relaxed and P̃ is within ``pressure_tol`` — approaching from
@@ -40,10 +43,22 @@ class CompressionMethod(enum.Enum):
     overlap itself at P̃ = 2e-7, so the step that crosses the target can
     overshoot it by ~100 %; P̃ is then brought within ``pressure_tol`` by the
     same small Hertz-law radius corrections as ``HERTZ_SCALING`` (from above).
+    ``FRICTIONLESS``: ``HERTZ_SCALING`` with the friction coefficient set to
+    zero, then friction switched on (tangential springs from zero, so the
+    frictionless equilibrium is also a frictional one), a FIRE relaxation and,
+    if P̃ drifted out of tolerance, the same Hertz-law control with friction.
+    Frictionless disks cannot stop at a loose, friction-stabilised density:
+    they jam near random close packing (φ ≈ 0.83 at N = 1000, against 0.78
+    for frictional compression, with z ≈ 3.9 instead of 3.1), which is the
+    regime of the paper's experiment (φ ≈ 0.84). The default: its packings
+    respond linearly up to a few mean overlaps, while the loose frictional
+    packings of the other two methods rearrange under an eighth of one
+    (``examples/preparation_study.py``).
     """
 
     HERTZ_SCALING = "hertz-scaling"
     PAPER = "paper"
+    FRICTIONLESS = "frictionless"
 
 
 @dataclass(frozen=True)
@@ -74,7 +89,12 @@ class ProtocolParams:
     max_cycles
         Paper method: maximum inflate–relax cycles.
     d0_fraction
-        Radius increment of the inflated disk as a fraction of its radius (0.1).
+        Radius increment of the inflated disk as a fraction of its radius (the
+        paper's is 0.1); used when ``d0_overlaps`` is None.
+    d0_overlaps
+        Radius increment as a multiple of the packing's mean overlap δ̄
+        (:attr:`CompressionResult.mean_overlap`; default 1, inside the linear
+        regime); takes precedence over ``d0_fraction`` unless None.
     deflate
         Also deflate it back and relax (tests plasticity).
     inflation_increments, ramp_steps, ramp_drag_steps
@@ -97,7 +117,7 @@ class ProtocolParams:
 
     pressure: float = 2e-7
     pressure_tol: float = 0.02
-    method: CompressionMethod = CompressionMethod.HERTZ_SCALING
+    method: CompressionMethod = CompressionMethod.FRICTIONLESS
     packing_fraction: float = 0.45
     paper_factor: float = 1.00004
     overshoot: float = 4.0
@@ -106,6 +126,7 @@ class ProtocolParams:
     control_steps: int = 500
     max_cycles: int = 1_000_000
     d0_fraction: float = 0.1
+    d0_overlaps: float | None = 1.0
     deflate: bool = True
     inflation_increments: int = 1000
     ramp_steps: int = 20
@@ -134,6 +155,9 @@ class ProtocolParams:
             bad("growth", "0 < growth < 0.05")
         if not (-1 < self.d0_fraction < 1):
             bad("d0_fraction", "-1 < d0_fraction < 1")
+        if self.d0_overlaps is not None and not (
+                math.isfinite(self.d0_overlaps) and self.d0_overlaps != 0):
+            bad("d0_overlaps", "a finite non-zero multiple of the mean overlap (or None)")
         if not (isinstance(self.inflation_increments, int) and self.inflation_increments >= 1):
             bad("inflation_increments", "integer >= 1")
         if not (isinstance(self.ramp_steps, int) and self.ramp_steps >= 0):
@@ -169,10 +193,16 @@ def params_to_dict(p: ProtocolParams) -> dict:
     return d
 
 
-def system_from(packing: Packing, params: ProtocolParams) -> DiskSystem:
-    """A :class:`DiskSystem` for ``packing``, restoring its state if it has one."""
-    s = DiskSystem(packing.positions, packing.radii, packing.container, params.law,
-                   params.numerics, threads=params.numerics.threads)
+def system_from(packing: Packing, params: ProtocolParams,
+                law: ContactLaw | None = None) -> DiskSystem:
+    """A :class:`DiskSystem` for ``packing``, restoring its state if it has one.
+
+    ``law`` overrides ``params.law`` (the frictionless stage of
+    :attr:`CompressionMethod.FRICTIONLESS`).
+    """
+    s = DiskSystem(packing.positions, packing.radii, packing.container,
+                   params.law if law is None else law, params.numerics,
+                   threads=params.numerics.threads)
     if packing.state is not None:
         s.load_state_arrays(packing.state)
     return s
@@ -245,18 +275,33 @@ class _Driver:
         return res
 
 
-def _load(checkpoint, resume: bool, system: DiskSystem, params: ProtocolParams, kind: str):
+def _read_checkpoint(checkpoint, resume: bool, params: ProtocolParams, n: int, kind: str):
+    """(arrays, protocol state) of a checkpoint to continue, or None."""
     if checkpoint is None or not resume or not os.path.exists(checkpoint):
         return None
     arrays, meta = load_checkpoint(checkpoint)
-    if meta["params"] != params_to_dict(params) or meta["n"] != system.n:
+    if meta["params"] != params_to_dict(params) or meta["n"] != n:
         raise ValueError(f"checkpoint {checkpoint} was written with other parameters; "
                          f"delete it or pass the same parameters")
     if meta["protocol"].get("kind") != kind:
         raise ValueError(f"checkpoint {checkpoint} belongs to a {meta['protocol'].get('kind')} "
                          f"run, not {kind}")
-    system.load_state_arrays(arrays)
-    return meta["protocol"]
+    return arrays, meta["protocol"]
+
+
+def _load(checkpoint, resume: bool, system: DiskSystem, params: ProtocolParams, kind: str):
+    got = _read_checkpoint(checkpoint, resume, params, system.n, kind)
+    if got is None:
+        return None
+    system.load_state_arrays(got[0])
+    return got[1]
+
+
+def _stage_law(params: ProtocolParams, st: dict) -> ContactLaw:
+    """The contact law of the current stage: frictionless until friction is switched on."""
+    if params.method is CompressionMethod.FRICTIONLESS and not st.get("friction_on"):
+        return dataclasses.replace(params.law, mu=0.0)
+    return params.law
 
 
 def compress(packing: Packing, params: ProtocolParams = ProtocolParams(), *,
@@ -284,12 +329,16 @@ def compress(packing: Packing, params: ProtocolParams = ProtocolParams(), *,
     """
     t0 = time.monotonic()
     params = params.resolved(float(packing.radii.min()))
-    system = system_from(packing, params)
+    _check_size(packing)
     progress = Progress() if progress is None else progress
-    st = _load(checkpoint, resume, system, params, "compress") or {
-        "kind": "compress", "stage": "grow" if params.method is CompressionMethod.HERTZ_SCALING
-        else "paper", "scale": 1.0, "g": params.growth, "iter": 0, "fire_steps": 0,
+    got = _read_checkpoint(checkpoint, resume, params, packing.n, "compress")
+    st = got[1] if got is not None else {
+        "kind": "compress", "stage": "paper" if params.method is CompressionMethod.PAPER
+        else "grow", "scale": 1.0, "g": params.growth, "iter": 0, "fire_steps": 0,
         "p": None}
+    system = system_from(packing, params, _stage_law(params, st))
+    if got is not None:
+        system.load_state_arrays(got[0])
     drv = _Driver(system, params, st, checkpoint, checkpoint_every, progress)
     target = params.pressure
     tol = params.pressure_tol
@@ -300,6 +349,23 @@ def compress(packing: Packing, params: ProtocolParams = ProtocolParams(), *,
                 _grow_step(drv, system, params)
             elif st["stage"] == "barostat":
                 res = _barostat_step(drv, system, params)
+                if st["stage"] == "done" and not st.get("friction_on") and \
+                        params.method is CompressionMethod.FRICTIONLESS:
+                    st["stage"] = "friction"
+            elif st["stage"] == "friction":
+                # friction on: a fresh frictional system from the frictionless equilibrium
+                # (zero tangential springs), relaxed; the pressure control continues with
+                # friction if P~ moved out of tolerance
+                if not st.get("friction_on"):
+                    system = DiskSystem(system.positions, system.radii, packing.container,
+                                        params.law, params.numerics,
+                                        threads=params.numerics.threads)
+                    drv.system = system
+                    st["friction_on"] = True
+                    st["baro_started"] = False
+                res = drv.relax("friction")
+                st["p"] = drv.pressure()
+                st["stage"] = ("done" if abs(st["p"] / target - 1.0) <= tol else "barostat")
             elif st["stage"] == "paper":
                 if not st.get("relaxing"):
                     system.scale_radii(params.paper_factor)
@@ -334,12 +400,23 @@ def compress(packing: Packing, params: ProtocolParams = ProtocolParams(), *,
         rattlers=find_rattlers(net, system.n, _min_contacts(params.law)), params=params)
 
 
+def _check_size(packing: Packing) -> None:
+    """Refuse packings too small to give a radial profile (r_out/r_in < 5)."""
+    ratio = packing.container.mean_radius / float(packing.radii.max())
+    if ratio < MIN_CONTAINER_RATIO:
+        raise ValueError(
+            f"n={packing.n} is too small: the container radius is {ratio:.2f} large-disk radii "
+            f"(need >= {MIN_CONTAINER_RATIO:g} for a radial profile outside the inflated disk; "
+            f"about n >= 40 at packing_fraction 0.45)")
+
+
 def _grow_step(drv: _Driver, system: DiskSystem, params: ProtocolParams) -> None:
     """Below jamming: grow every disk by g, a few FIRE steps, measure P̃."""
     st = drv.st
     g = st["g"]
-    system.scale_radii(1.0 + g)
-    st["scale"] *= 1.0 + g
+    if not st.get("relaxing"):  # a resumed relaxation was already grown
+        system.scale_radii(1.0 + g)
+        st["scale"] *= 1.0 + g
     drv.relax("grow", max_steps=params.growth_steps, require=False)
     net = system.contacts()
     p = net.pressure_virial / params.law.kn

@@ -12,9 +12,11 @@ from screenfem.dem.packing import Packing
 from screenfem.dem.system import ContactNetwork, FireResult
 
 if TYPE_CHECKING:
+    from screenfem.dem.gate import ResponseCheck
     from screenfem.dem.protocol import CompressionMethod, ProtocolParams
 
-__all__ = ["CompressionResult", "InflationResult", "find_rattlers"]
+__all__ = ["CompressionResult", "InflationResult", "find_rattlers", "mean_coordination",
+           "mean_overlap"]
 
 
 def find_rattlers(net: ContactNetwork, n: int, min_contacts: int) -> np.ndarray:
@@ -31,6 +33,22 @@ def find_rattlers(net: ContactNetwork, n: int, min_contacts: int) -> np.ndarray:
         if not new.any():
             return rattler
         rattler |= new
+
+
+def mean_coordination(net: ContactNetwork, rattlers: np.ndarray) -> float:
+    """Mean contact number z of the non-rattlers (contacts among them and with the wall)."""
+    live = ~rattlers[net.pairs[:, 0]] & ~rattlers[net.pairs[:, 1]]
+    n_live = int(np.count_nonzero(~rattlers))
+    if n_live == 0:
+        return 0.0
+    wall = int(np.count_nonzero(~rattlers[net.wall_disks]))
+    return float((2 * int(np.count_nonzero(live)) + wall) / n_live)
+
+
+def mean_overlap(net: ContactNetwork) -> float:
+    """Mean overlap δ̄ of the disk–disk contacts (length units; 0 without contacts)."""
+    d = net.pair_forces[:, 3]
+    return float(d.mean()) if d.size else 0.0
 
 
 @dataclass(frozen=True)
@@ -53,6 +71,31 @@ class CompressionResult:
     contacts: ContactNetwork = field(repr=False)
     rattlers: np.ndarray = field(repr=False)
     params: ProtocolParams = field(repr=False)
+
+    @property
+    def mean_overlap(self) -> float:
+        """δ̄: mean disk–disk overlap (length units), the scale of a linear inflation."""
+        return mean_overlap(self.contacts)
+
+    @property
+    def coordination(self) -> float:
+        """Mean contact number z of the non-rattlers (wall contacts included)."""
+        return mean_coordination(self.contacts, self.rattlers)
+
+    @property
+    def rattler_fraction(self) -> float:
+        """Fraction of disks that are rattlers."""
+        return float(np.mean(self.rattlers))
+
+    def stats(self) -> dict:
+        """The packing's recorded quantities (JSON-ready): φ, z, rattlers, P̃, δ̄."""
+        return {"n": self.packing.n, "method": self.method.value,
+                "packing_fraction": self.packing.packing_fraction,
+                "coordination": self.coordination, "rattler_fraction": self.rattler_fraction,
+                "pressure": self.pressure, "pressure_wall": self.pressure_wall,
+                "target_pressure": self.params.pressure, "mean_overlap": self.mean_overlap,
+                "mean_overlap_ratio": self.contacts.mean_overlap_ratio,
+                "fire_steps": self.fire_steps, "wall_time": self.wall_time}
 
 
 @dataclass(frozen=True)
@@ -89,6 +132,13 @@ class InflationResult:
         P̃ after inflation.
     positions_deflated : (N, 2) or None
         Centres after deflating back to ``r_in`` and relaxing.
+    check : ResponseCheck or None
+        The jamming gate's diagnostics and verdict (:mod:`screenfem.dem.gate`).
+    positions_reference : (N, 2) or None
+        Centres after the companion inflation by ``check.linearity_d0``
+        (the linearity test of the gate).
+    mean_overlap : float
+        δ̄ of the packing before inflation (length units).
     """
 
     positions_before: np.ndarray
@@ -109,6 +159,14 @@ class InflationResult:
     positions_deflated: np.ndarray | None = field(repr=False, default=None)
     fire_steps: int = 0
     md_steps: int = 0
+    check: ResponseCheck | None = field(repr=False, default=None)
+    positions_reference: np.ndarray | None = field(repr=False, default=None)
+    mean_overlap: float = math.nan
+
+    @property
+    def verdict(self) -> str | None:
+        """The gate's verdict (``"response"``, ``"nonlinear"``, ``"collapsed"``, ...)."""
+        return None if self.check is None else self.check.verdict
 
     @property
     def displacement(self) -> np.ndarray:
