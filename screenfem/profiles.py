@@ -67,6 +67,15 @@ class RadialProfile:
         θ̂ counter-clockwise (θ̂ = ε r̂, ε the rotation by +90°, as in
         :mod:`screenfem.odd`): zero up to noise unless the response is odd
         (chiral). Empty when the profile was built without it.
+    d_sectors : ndarray, shape (K, nbins)
+        Mean radial displacement over d0 of the particles of bin b in angular
+        sector k (θ of the reference position about ``center`` in
+        [2πk/K, 2π(k+1)/K)); NaN for an empty sector-bin. The K sector
+        profiles are the replicates from which the covariance of ``d``
+        between bins is estimated (:func:`screenfem.fit.sector_covariance`).
+        Shape (0, nbins) when built with ``sectors=0``.
+    sector_counts : ndarray of int, shape (K, nbins)
+        Particles behind each entry of ``d_sectors`` (they sum to ``counts``).
     """
 
     edges: np.ndarray
@@ -81,6 +90,13 @@ class RadialProfile:
     center: np.ndarray
     d_theta: np.ndarray = field(default_factory=lambda: np.empty(0))
     d_theta_err: np.ndarray = field(default_factory=lambda: np.empty(0))
+    d_sectors: np.ndarray = field(default_factory=lambda: np.empty((0, 0)))
+    sector_counts: np.ndarray = field(default_factory=lambda: np.empty((0, 0), dtype=int))
+
+    @property
+    def n_sectors(self) -> int:
+        """K, the number of angular sectors stored (0: none)."""
+        return int(self.d_sectors.shape[0]) if self.d_sectors.ndim == 2 else 0
 
     def _weights(self, err):
         with np.errstate(divide="ignore"):
@@ -128,6 +144,24 @@ class RadialProfile:
         keep = self._kept(min_count)
         return self.r[keep], self.d[keep], self._weights(self.d_err[keep])
 
+    def fit_inputs_sectors(self, min_count: int = 3):
+        """``(r, d, weights, d_sectors, sector_counts)`` on the bins of :meth:`fit_inputs`.
+
+        ``d_sectors`` and ``sector_counts`` have shape (K, n) for the n kept
+        bins: the ``sectors=`` and ``sector_counts=`` of
+        :func:`screenfem.fit.fit_kappa` with ``noise="sectors"``.
+        """
+        if self.n_sectors < 2 or self.d_sectors.shape[1] != self.d.size:
+            raise ValueError("this profile carries no sector profiles (built with sectors=0)")
+        keep = self._kept(min_count)
+        return (
+            self.r[keep],
+            self.d[keep],
+            self._weights(self.d_err[keep]),
+            self.d_sectors[:, keep],
+            self.sector_counts[:, keep],
+        )
+
 
 def _as_points(name, a, n=None):
     a = np.asarray(a, dtype=float)
@@ -162,6 +196,7 @@ def radial_profile(
     inflated: int | None = None,
     rattlers=None,
     bins: int | np.ndarray = 20,
+    sectors: int = 8,
 ) -> RadialProfile:
     r"""Angle-averaged radial displacement per radial bin, normalised by d0.
 
@@ -194,6 +229,10 @@ def radial_profile(
         True for particles to exclude (rattlers: no load-bearing contacts).
     bins : int or array_like
         Number of equal-width bins on [r_in, r_out], or explicit increasing edges.
+    sectors : int
+        K equal angular sectors (about ``center``, from the +x axis) whose
+        per-bin means are stored as ``d_sectors`` (K, nbins), the replicates
+        of the sector covariance; 0 for none, else >= 2 (default 8).
 
     Returns
     -------
@@ -234,6 +273,13 @@ def radial_profile(
         c = np.asarray(center, dtype=float)
         if c.shape != (2,) or not np.all(np.isfinite(c)):
             raise ValueError(f"center must be 2 finite numbers, got {center!r}")
+    if (
+        isinstance(sectors, bool)
+        or not isinstance(sectors, int | np.integer)
+        or sectors < 0
+        or sectors == 1
+    ):
+        raise ValueError(f"sectors must be 0 (none) or an integer >= 2, got {sectors!r}")
     if isinstance(bins, int | np.integer) and not isinstance(bins, bool):
         if bins < 1:
             raise ValueError(f"bins must be >= 1, got {bins}")
@@ -259,6 +305,7 @@ def radial_profile(
         dt = (rel[:, 0] * u[:, 1] - rel[:, 1] * u[:, 0]) / r
     use = ~exclude & (r > 0) & (r >= edges[0]) & (r <= edges[-1])
     r, d, dt = r[use], d[use] / d0, dt[use] / d0
+    theta = np.mod(np.arctan2(rel[use, 1], rel[use, 0]), 2 * np.pi)
     # Right edge inclusive in the last bin, as np.histogram does.
     b = np.clip(np.searchsorted(edges, r, side="right") - 1, 0, edges.size - 2)
     nb = edges.size - 1
@@ -277,6 +324,15 @@ def radial_profile(
     mean_t, err_t = mean_and_err(dt)
     with np.errstate(invalid="ignore", divide="ignore"):
         rmean = sr / counts
+    K = int(sectors)
+    if K:
+        k = np.minimum((theta * (K / (2 * np.pi))).astype(int), K - 1)
+        flat = k * nb + b
+        sc = np.bincount(flat, minlength=K * nb).reshape(K, nb)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            ds = np.bincount(flat, weights=d, minlength=K * nb).reshape(K, nb) / sc
+    else:
+        sc, ds = np.zeros((0, nb), dtype=int), np.zeros((0, nb))
     return RadialProfile(
         edges=edges,
         centers=0.5 * (edges[1:] + edges[:-1]),
@@ -290,10 +346,14 @@ def radial_profile(
         center=np.array(c, dtype=float),
         d_theta=mean_t,
         d_theta_err=err_t,
+        d_sectors=ds,
+        sector_counts=sc,
     )
 
 
-def profile_from_result(result, bins: int | np.ndarray = 20, *, center=None) -> RadialProfile:
+def profile_from_result(
+    result, bins: int | np.ndarray = 20, *, center=None, sectors: int = 8
+) -> RadialProfile:
     """:func:`radial_profile` of an inflation result (duck-typed).
 
     Uses only the attributes ``positions_before``, ``positions_after`` (N, 2),
@@ -301,7 +361,8 @@ def profile_from_result(result, bins: int | np.ndarray = 20, *, center=None) -> 
     (bool, N) — those of ``screenfem.dem.InflationResult`` and of
     :class:`screenfem.inflation_io.InflationData`. r is measured from the
     inflated particle's position before inflation unless ``center`` is given
-    (pass ``result.center`` to use the container centre instead).
+    (pass ``result.center`` to use the container centre instead); ``sectors``
+    as in :func:`radial_profile`.
     """
     return radial_profile(
         result.positions_before,
@@ -313,6 +374,7 @@ def profile_from_result(result, bins: int | np.ndarray = 20, *, center=None) -> 
         inflated=int(result.inflated),
         rattlers=np.asarray(result.rattlers, dtype=bool),
         bins=bins,
+        sectors=sectors,
     )
 
 

@@ -9,7 +9,7 @@ import pytest
 from scipy import stats
 
 from screenfem.analytic import bessel_resonances, radial_displacement
-from screenfem.fit import Branch, Model, fit_kappa, misfit
+from screenfem.fit import GOF_ALPHA, Branch, Model, fit_kappa, misfit
 from screenfem.fit_cli import main
 from screenfem.lammps_io import write_dump
 
@@ -36,7 +36,11 @@ def test_coverage_of_reported_error(kt, sigma):
     z = np.empty(n_rep)
     for i in range(n_rep):
         fit = fit_kappa(
-            R, _profile(kt) + sigma * rng.standard_normal(R.size), r_in=R_IN, r_out=R_OUT
+            R,
+            _profile(kt) + sigma * rng.standard_normal(R.size),
+            r_in=R_IN,
+            r_out=R_OUT,
+            noise="independent",
         )
         # the error of the fit itself, whether or not it beats elasticity at α
         z[i] = (fit.best_kappa_tilde - kt) / fit.best_kappa_tilde_err
@@ -51,7 +55,11 @@ def test_elastic_data_classified_elastic(sigma):
     n_rep = 100
     models = [
         fit_kappa(
-            R, _profile(0.0) + sigma * rng.standard_normal(R.size), r_in=R_IN, r_out=R_OUT
+            R,
+            _profile(0.0) + sigma * rng.standard_normal(R.size),
+            r_in=R_IN,
+            r_out=R_OUT,
+            noise="independent",
         ).model
         for _ in range(n_rep)
     ]
@@ -66,7 +74,7 @@ def test_noise_only_not_anomalous(sigma):
     rng = np.random.default_rng(99)  # seed: arbitrary
     n_rep = 100
     fits = [
-        fit_kappa(R, sigma * rng.standard_normal(R.size), r_in=R_IN, r_out=R_OUT)
+        fit_kappa(R, sigma * rng.standard_normal(R.size), r_in=R_IN, r_out=R_OUT, noise="independent")
         for _ in range(n_rep)
     ]
     fp = np.mean([f.model == "anomalous" for f in fits])
@@ -80,7 +88,10 @@ def test_noise_only_not_anomalous(sigma):
 def test_scan_finds_global_minimum_of_multimodal_misfit():
     rng = np.random.default_rng(4)  # seed: arbitrary
     d = _profile(11.0) + 0.05 * rng.standard_normal(R.size)
-    fit = fit_kappa(R, d, r_in=R_IN, r_out=R_OUT)
+    fit = fit_kappa(R, d, r_in=R_IN, r_out=R_OUT, noise="independent")
+    gls = fit_kappa(R, d, r_in=R_IN, r_out=R_OUT)  # AR(1) default: the same global optimum
+    assert abs(gls.best_kappa_tilde - 11.0) < 3 * gls.best_kappa_tilde_err
+    assert gls.kappa_tilde_lo <= gls.best_kappa_tilde <= gls.kappa_tilde_hi
     assert len(fit.minima) >= 3  # several local minima between the poles
     grid = np.linspace(0.01, 40, 16001)
     poles = bessel_resonances(R_IN, R_OUT, 20) * R_OUT
@@ -164,10 +175,13 @@ def test_result_is_auditable_and_json_ready():
 
 def test_fit_time():
     d = _profile(6.2) + 0.02 * np.random.default_rng(2).standard_normal(R.size)  # seed: arbitrary
-    t = time.perf_counter()
-    for _ in range(10):
-        fit_kappa(R, d, r_in=R_IN, r_out=R_OUT)
-    assert (time.perf_counter() - t) / 10 < 0.1  # measured ~15 ms on 1 core
+    for noise, limit in (("independent", 0.1), ("ar1", 0.4)):
+        fit_kappa(R, d, r_in=R_IN, r_out=R_OUT, noise=noise)  # warm the scan cache
+        t = time.perf_counter()
+        for _ in range(5):
+            fit_kappa(R, d, r_in=R_IN, r_out=R_OUT, noise=noise)
+        # measured ~15 ms (independent) and ~60 ms (ar1, 3 × 199 bootstrap refits) on 1 core
+        assert (time.perf_counter() - t) / 5 < limit, noise
 
 
 # ---------------------------------------------------------------------------
@@ -254,7 +268,7 @@ def test_end_to_end_small_dem_direct_and_through_dumps(tmp_path, capsys):
     )
     r, d, w = profile_from_result(res, bins=10).fit_inputs()
     direct = fit_kappa(r, d, r_in=res.r_in, r_out=res.r_out, weights=w)
-    assert direct.model in {"elastic", "anomalous"}
+    assert direct.model in {"elastic", "anomalous", "neither"}
     b, a = str(tmp_path / "b.dump"), str(tmp_path / "a.dump")
     from screenfem.inflation_io import write_inflation_dumps
 
@@ -267,3 +281,107 @@ def test_end_to_end_small_dem_direct_and_through_dumps(tmp_path, capsys):
     assert out["kappa_tilde"] == pytest.approx(direct.kappa_tilde, rel=1e-9, abs=1e-12)
     assert out["r_in"] == res.r_in
     assert out["d0"] == pytest.approx(res.d0, rel=1e-12)
+
+
+# ---------------------------------------------------------------------------
+# gate, "neither", options
+# ---------------------------------------------------------------------------
+class _Gate:
+    def __init__(self, verdict):
+        self.verdict = verdict
+
+
+def test_gate_collapsed_fits_nothing_and_other_verdicts_are_recorded():
+    d = _profile(6.2) + 0.02 * np.random.default_rng(3).standard_normal(R.size)  # seed: arbitrary
+    c = fit_kappa(R, d, r_in=R_IN, r_out=R_OUT, gate=_Gate("collapsed"))
+    assert c.model == Model.COLLAPSED == "collapsed"
+    assert c.verdict == "collapsed"
+    for name in ("kappa_tilde", "kappa_tilde_err", "best_kappa_tilde", "p_value", "p_value_zero",
+                 "kappa_tilde_lo", "kappa_tilde_hi", "chi2", "p_value_gof"):  # fmt: skip
+        assert math.isnan(getattr(c, name)), name
+    assert json.loads(json.dumps(c.to_dict(), allow_nan=False))["kappa_tilde"] is None
+    # collapsed data may be garbage: no error, nothing claimed
+    g = fit_kappa(R, np.zeros(R.size), r_in=R_IN, r_out=R_OUT, gate=_Gate("collapsed"))
+    assert g.model == "collapsed"
+    for verdict in ("response", "nonlinear", "unchecked"):
+        f = fit_kappa(R, d, r_in=R_IN, r_out=R_OUT, gate=_Gate(verdict))
+        assert f.verdict == verdict
+        assert f.model == "anomalous"
+    assert fit_kappa(R, d, r_in=R_IN, r_out=R_OUT).verdict is None
+    with pytest.raises(ValueError, match="verdict"):
+        fit_kappa(R, d, r_in=R_IN, r_out=R_OUT, gate=_Gate(""))
+    with pytest.raises(ValueError, match="verdict"):
+        fit_kappa(R, d, r_in=R_IN, r_out=R_OUT, gate=object())
+
+
+@pytest.mark.parametrize("noise", ["ar1", "independent"])
+def test_neither_when_the_best_model_does_not_fit(noise):
+    rng = np.random.default_rng(8)  # seed: arbitrary
+    sigma = 0.02
+    w = np.full(R.size, sigma**-2)
+    # a bump no closed-form profile has, 10 σ high: neither elastic nor any κ̃ fits
+    bump = 0.2 * np.exp(-(((R - 0.6) / 0.05) ** 2))
+    d = _profile(0.0) + bump + sigma * rng.standard_normal(R.size)
+    f = fit_kappa(R, d, r_in=R_IN, r_out=R_OUT, weights=w, noise=noise)
+    assert f.model == Model.NEITHER == "neither"
+    assert math.isnan(f.kappa_tilde) and math.isnan(f.kappa_tilde_err)
+    assert f.p_value_gof < GOF_ALPHA and f.chi2 > f.chi2_dof
+    assert math.isfinite(f.best_kappa_tilde)
+    # the same data fit by the right model: accepted
+    ok = fit_kappa(R, _profile(0.0) + sigma * rng.standard_normal(R.size), r_in=R_IN,
+                   r_out=R_OUT, weights=w, noise=noise)  # fmt: skip
+    assert ok.model == "elastic" and ok.p_value_gof > GOF_ALPHA
+    # without absolute errors there is no goodness-of-fit test, hence never "neither"
+    rel = fit_kappa(R, d, r_in=R_IN, r_out=R_OUT, noise=noise)
+    assert rel.model != "neither" and math.isnan(rel.p_value_gof)
+    # gof_alpha = 0 switches the outcome off
+    assert fit_kappa(R, d, r_in=R_IN, r_out=R_OUT, weights=w, noise=noise,
+                     gof_alpha=0.0).model != "neither"  # fmt: skip
+
+
+def test_ar1_fit_reports_rho_intervals_and_is_reproducible():
+    from screenfem._gls import ar1_noise
+
+    rng = np.random.default_rng(9)  # seed: arbitrary
+    d = _profile(6.2) + 0.03 * ar1_noise(rng, 0.8, (R.size,))
+    f = fit_kappa(R, d, r_in=R_IN, r_out=R_OUT)
+    assert f.noise == "ar1" and f.n_boot == 199
+    assert 0.3 < f.rho < 0.99  # the neighbouring-bin correlation is seen
+    assert f.kappa_tilde_lo95 <= f.kappa_tilde_lo < f.best_kappa_tilde < f.kappa_tilde_hi
+    assert f.kappa_tilde_hi <= f.kappa_tilde_hi95
+    assert f.kappa_tilde_err == pytest.approx(0.5 * (f.kappa_tilde_hi - f.kappa_tilde_lo))
+    assert 0.0 < f.lr_threshold_68 < f.lr_threshold_95
+    g = fit_kappa(R, d, r_in=R_IN, r_out=R_OUT)
+    assert g == f  # same seed, same data: the same result
+    i = fit_kappa(R, d, r_in=R_IN, r_out=R_OUT, noise="independent")
+    # ignoring the correlation understates the error
+    assert i.best_kappa_tilde_err < 0.7 * f.best_kappa_tilde_err
+
+
+def test_near_resonance_interval_is_asymmetric_and_honest():
+    rng = np.random.default_rng(0)  # seed: arbitrary
+    k1 = bessel_resonances(R_IN, R_OUT, 1)[0] * R_OUT
+    d = _profile(3.6) + 0.2 * rng.standard_normal(R.size)
+    f = fit_kappa(R, d, r_in=R_IN, r_out=R_OUT)
+    assert f.kappa_tilde_hi95 < k1  # the interval stops short of the pole ...
+    assert f.kappa_tilde_lo95 < 3.6 < f.kappa_tilde_hi95
+    # ... and the misfit is not quadratic: the two sides differ
+    up, down = f.kappa_tilde_hi95 - f.best_kappa_tilde, f.best_kappa_tilde - f.kappa_tilde_lo95
+    assert not 0.8 < up / down < 1.25
+
+
+@pytest.mark.parametrize(
+    ("kw", "msg"),
+    [
+        ({"noise": "white"}, "noise must be one of"),
+        ({"n_boot": -1}, "n_boot must be an integer"),
+        ({"n_boot": 50}, "n_boot must be >= 1/alpha"),
+        ({"noise": "sectors"}, "needs sectors="),
+        ({"noise": "sectors", "sectors": np.ones((2, 30))}, "sectors must have shape"),
+        ({"gof_alpha": 1.0}, "gof_alpha"),
+    ],
+)
+def test_bad_options_raise(kw, msg):
+    d = _profile(6.2)
+    with pytest.raises(ValueError, match=msg):
+        fit_kappa(R, d, r_in=R_IN, r_out=R_OUT, **kw)

@@ -192,3 +192,73 @@ def test_azimuthal_component_recovers_odd_field_and_fit_inputs_odd():
     np.testing.assert_array_equal(vv, p.d_theta[p.counts >= 3])
     np.testing.assert_allclose(wv, 1.0 / p.d_theta_err[p.counts >= 3] ** 2, rtol=1e-14)
     assert rr.shape == wu.shape
+
+
+def test_sector_profiles_stored_and_consistent():
+    # seed 21: arbitrary. u_r = (sector index + 1) * d0: each sector's mean is its index + 1
+    x0, c = _disk_particles(4000, seed=21)
+    rel = x0[1:] - c
+    r = np.hypot(*rel.T)
+    theta = np.mod(np.arctan2(rel[:, 1], rel[:, 0]), 2 * np.pi)
+    k = np.floor(theta / (2 * np.pi / 8))
+    x1 = x0.copy()
+    x1[1:] += ((k + 1) * D0 / r)[:, None] * rel
+    p = radial_profile(x0, x1, r_in=R_IN, r_out=R_OUT, d0=D0, inflated=0, bins=10)
+    assert p.n_sectors == 8 and p.d_sectors.shape == (8, 10) == p.sector_counts.shape
+    np.testing.assert_array_equal(p.sector_counts.sum(axis=0), p.counts)
+    ok = p.sector_counts > 0
+    np.testing.assert_allclose(p.d_sectors[ok], (np.arange(8)[:, None] + 1.0 + 0 * p.d_sectors)[ok])
+    # the count-weighted sector means are the bin means
+    np.testing.assert_allclose(
+        np.nansum(p.d_sectors * p.sector_counts, axis=0) / p.counts, p.d, rtol=1e-12
+    )
+    rr, dd, ww, ds, sc = p.fit_inputs_sectors()
+    np.testing.assert_array_equal(dd, p.fit_inputs()[1])
+    assert ds.shape == (8, rr.size)
+    p0 = radial_profile(x0, x1, r_in=R_IN, r_out=R_OUT, d0=D0, inflated=0, bins=10, sectors=0)
+    assert p0.n_sectors == 0
+    np.testing.assert_array_equal(p0.d, p.d)  # sectors change nothing else
+    with pytest.raises(ValueError, match="sectors=0"):
+        p0.fit_inputs_sectors()
+    with pytest.raises(ValueError, match="sectors must be"):
+        radial_profile(x0, x1, r_in=R_IN, r_out=R_OUT, d0=D0, inflated=0, sectors=1)
+
+
+def _anomalous_packing(kt, seed, n=20000, noise=0.05):
+    x0, c = _disk_particles(n, seed=seed)
+    rel = x0[1:] - c
+    r = np.hypot(*rel.T)
+    rng = np.random.default_rng(seed + 1)
+    u = radial_displacement(r, r_in=R_IN, r_out=R_OUT, lam=0.0, mu=(kt / R_OUT) ** 2, d0=D0)
+    u = u + noise * D0 * rng.standard_normal(r.size)
+    x1 = x0.copy()
+    x1[1:] += (u / r)[:, None] * rel
+    return radial_profile(x0, x1, r_in=R_IN, r_out=R_OUT, d0=D0, inflated=0, bins=20)
+
+
+def test_fit_profile_default_sectors_option_r_in_sensitivity_and_gate():
+    from types import SimpleNamespace
+
+    from screenfem.fit_profile import fit_profile
+
+    p = _anomalous_packing(6.2, seed=31)  # seed: arbitrary
+    f = fit_profile(p)
+    assert f.noise == "ar1"
+    assert f.model == "anomalous"
+    assert f.kappa_tilde_lo95 <= 6.2 <= f.kappa_tilde_hi95
+    # r_in moved to the first kept bin: its mean r and measured d are the boundary
+    assert f.r_in_shell == pytest.approx(p.fit_inputs()[0][0])
+    assert f.d0_shell == pytest.approx(p.fit_inputs()[1][0])
+    assert f.r_in_shift == pytest.approx(f.kappa_tilde_shell - f.best_kappa_tilde)
+    assert abs(f.r_in_shift) < 1.0  # an exact closed form: the boundary choice hardly matters
+    # the first bin's mean carries the O(Δr² d'') bias of a steep profile, so with errors this
+    # small the refit may fail its goodness of fit; it must still have been made
+    assert f.model_shell in {"anomalous", "neither"}
+    a = fit_profile(p, noise="sectors", r_in_sensitivity=False)
+    assert a.noise == "sectors" and np.isnan(a.kappa_tilde_shell)
+    assert a.best_kappa_tilde == pytest.approx(f.best_kappa_tilde, abs=0.5)
+    c = fit_profile(p, gate=SimpleNamespace(verdict="collapsed"))
+    assert c.model == "collapsed" and np.isnan(c.kappa_tilde)
+    assert fit_profile(p, gate=SimpleNamespace(verdict="nonlinear")).verdict == "nonlinear"
+    with pytest.raises(ValueError, match="from the profile"):
+        fit_profile(p, weights=np.ones(20))
