@@ -1,6 +1,6 @@
 """Exceptions and warnings raised by screenfem."""
 
-__all__ = ["NearResonanceWarning", "ResonanceError", "ToleranceError"]
+__all__ = ["FitConvergenceWarning", "NearResonanceWarning", "ResonanceError", "ToleranceError"]
 
 
 class ResonanceError(ValueError):
@@ -18,3 +18,9 @@ class NearResonanceWarning(UserWarning):
 
 class ToleranceError(RuntimeError):
     """A requested accuracy (``solve(..., tol=)``) could not be reached or verified."""
+
+
+class FitConvergenceWarning(UserWarning):
+    """A fit stopped without meeting its convergence criterion (budget exhausted,
+    or the solution left the interval between resonances it was started in); its
+    error bars are reported as NaN, not as the curvature at wherever it stopped."""

@@ -11,7 +11,7 @@ both parameters can be fitted to the displacement *vectors*:
 
 :math:`\mathbf d_h` the solution of :func:`screenfem.solve` on ``geometry``.
 
-Method: trust-region least squares (:func:`scipy.optimize.least_squares`,
+Refinement: trust-region least squares (:func:`scipy.optimize.least_squares`,
 bound λ > −1) with a forward-difference Jacobian in (λ, μ); the operators of
 (geometry, h, degree) are assembled once and cached by :func:`screenfem.solve`,
 so every forward solve is a refactorisation only. Standard errors from the
@@ -30,11 +30,19 @@ discretisation error alone, and a fit to synthetic data from the same mesh
 would then "identify" a λ that no continuum data carry. The combination
 κ² = μ/(1+λ) and its error are reported in every case.
 
-The fit is local: start it within the right interval between resonances,
-e.g. with μ0 = κ̃²(1+λ0)/r_out² from :func:`screenfem.fit.fit_kappa` on the
-angle-averaged profile.
+The misfit has a pole at every discrete eigenvalue of the 2D operator that the
+load excites (on a non-radial container, nearly all of them) and its own local
+minimum between consecutive ones: a local fit started in the right interval
+can still cross a pole and wander off (measured: to λ → −1, μ → 0 on a
+perturbed off-centre container). :func:`fit_lam_mu` therefore scans the start's
+interval first (λ on a grid, μ between the consecutive eigenvalues of
+:func:`screenfem.spectrum` at each λ, as :func:`screenfem.fit.fit_kappa` scans
+κ̃ between radial resonances) and refines from the best scan point. A fit that
+does not converge says so with :class:`~screenfem.FitConvergenceWarning` and
+NaN error bars.
 """
 
+import functools
 import math
 import time
 import warnings
@@ -43,9 +51,11 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import optimize
 
-from ._exceptions import NearResonanceWarning, ResonanceError
+from ._exceptions import FitConvergenceWarning, NearResonanceWarning, ResonanceError
 from ._validate import check_finite, check_positive
+from .analytic import bessel_resonances
 from .solve import solve
+from .spectrum import spectrum
 
 __all__ = [
     "MIN_SIGNAL_TO_DISCRETISATION",
@@ -67,6 +77,11 @@ MIN_SIGNAL_TO_DISCRETISATION = 3.0
 # Relative finite-difference step: the direct solve is accurate to ~1e-12,
 # so 1e-6 balances truncation (~1e-6) and round-off (~1e-6).
 _DIFF_STEP = 1e-6
+#: Default λ grid of the scan: 13 values of 1 + λ log-spaced by √2 over
+#: [2^-1.75, 2^4.25] ≈ [0.30, 19] (λ ≈ −0.70 … 18), clear of λ = 0, where every
+#: eigenvalue is double (the operator is then the vector Laplacian) and half of the
+#: intervals are empty.
+_DEFAULT_LAM_GRID = tuple(float(v) for v in 2.0 ** (np.arange(13) / 2.0 - 1.75) - 1.0)
 
 
 @dataclass(frozen=True, eq=False)
@@ -76,7 +91,8 @@ class LamMuFit:
     Attributes
     ----------
     lam, lam_err : float
-        λ (dimensionless) and its standard error (inf when not identifiable).
+        λ (dimensionless) and its standard error (inf when not identifiable,
+        NaN when not converged; so are ``mu_err``, ``kappa_sq_err`` and the covariance).
     mu, mu_err : float
         μ (1/length²) and its standard error.
     covariance : ndarray, shape (2, 2)
@@ -96,15 +112,26 @@ class LamMuFit:
     n_points : int
         Points with positive weight (each carries two components).
     n_solves : int
-        Forward FEM solves spent.
+        Forward FEM solves spent, the scan's included.
     converged : bool
-        The optimizer met a convergence criterion (not the solve budget).
+        The optimizer met a convergence criterion (not the solve budget) and,
+        with the scan, the solution lies in the start's interval. When False,
+        the errors and the covariance are NaN.
     message : str
-        The optimizer's message.
+        The optimizer's message (and why the fit counts as not converged).
     amplification : float
         Resonance amplification of the solve at the solution (see :class:`screenfem.Solution`).
     seconds : float
         Wall time of the fit.
+    interval_index : int
+        Index n of the start's interval between resonances: the number of
+        resonances of the forward model below μ0 at λ0.
+    interval : tuple of (float, float)
+        That interval (μ_n, μ_{n+1}) at the fitted λ (1/length²).
+    scan_profile : tuple of (float, float, float)
+        The scan's (λ, best μ in the interval, S) points, ascending in λ.
+    n_scan_solves : int
+        Forward solves of the scan.
     """
 
     lam: float
@@ -125,6 +152,10 @@ class LamMuFit:
     message: str
     amplification: float
     seconds: float
+    interval_index: int = -1
+    interval: tuple = (math.nan, math.nan)
+    scan_profile: tuple = ()
+    n_scan_solves: int = 0
 
 
 def _check_inputs(points, displacements, weights):
@@ -174,6 +205,91 @@ def _identifiability(geometry, J, model_norm, lam, mu, disc_err):
     return True, sens, ""
 
 
+# --------------------------------------------------------------------------
+# the scan: bands between consecutive discrete eigenvalues
+# --------------------------------------------------------------------------
+@functools.lru_cache(maxsize=256)
+def _lowest_eigenvalues(geometry, lam: float, k: int, degree: int, h: float) -> tuple:
+    """The k smallest discrete eigenvalues μ_n(λ) (1/length², ascending), cached."""
+    ev = spectrum(geometry, lam=lam, near=0.0, k=k, degree=degree, h=h).eigenvalues
+    return tuple(float(v) for v in ev)
+
+
+def _eigenvalues_up_to(geometry, lam, count, mu, degree, h):
+    """At least ``count`` smallest eigenvalues, and enough that the last exceeds ``mu``
+    (or all the mesh has); k is a power of 2 so that nearby calls share the cache."""
+    k = 16
+    while True:
+        ev = _lowest_eigenvalues(geometry, float(lam), k, degree, float(h))
+        if (len(ev) >= count and ev[-1] > mu) or len(ev) < k:  # len < k: the spectrum is exhausted
+            return np.array(ev)
+        k *= 2
+
+
+def _band(geometry, lam, n, degree, h, lam0, mu0):
+    """(lo, hi): the interval between the n-th and (n+1)-th discrete eigenvalue at λ.
+
+    Axisymmetric geometries use the radial resonances (1+λ)κ_n² instead: the
+    other eigenvalues are not excited by the radial load, so they are no poles of
+    the misfit. For n = 0 (below the first resonance, including μ < 0) the lower
+    end is −max(μ_1, 2|μ0|(1+λ)/(1+λ0)).
+    """
+    if getattr(geometry, "is_axisymmetric", False):
+        ev = (1.0 + lam) * bessel_resonances(geometry.r_in, geometry.r_out, n + 1) ** 2
+    else:
+        ev = _eigenvalues_up_to(geometry, lam, n + 1, -math.inf, degree, h)
+        if len(ev) < n + 1:
+            raise ValueError(
+                f"the start (lam0, mu0) = ({lam0!r}, {mu0!r}) lies above eigenvalue {len(ev)}, "
+                f"the last the mesh (h = {h!r}) resolves: refine h"
+            )
+    hi = float(ev[n])
+    lo = float(ev[n - 1]) if n >= 1 else -max(hi, 2.0 * abs(mu0) * (1.0 + lam) / (1.0 + lam0))
+    return lo, hi
+
+
+def _interval_index(geometry, lam, mu, degree, h):
+    """How many resonances of the forward model lie below μ at λ (the interval's index)."""
+    if getattr(geometry, "is_axisymmetric", False):
+        kappa_sq = mu / (1.0 + lam)
+        n = 1
+        while True:
+            k = bessel_resonances(geometry.r_in, geometry.r_out, n) ** 2
+            if k[-1] > kappa_sq:
+                return int(np.count_nonzero(k < kappa_sq))
+            n *= 2
+    ev = _eigenvalues_up_to(geometry, lam, 1, mu, degree, h)
+    return int(np.count_nonzero(ev < mu))
+
+
+def _best_in_band(s, lo, hi, n_scan):
+    """min over μ in (lo, hi) of s(μ): the best of n_scan interior samples, refined by
+    bounded Brent between its neighbours. Returns (μ, S)."""
+    if not hi - lo > 1e-9 * max(abs(hi), 1.0):  # an empty interval (a double eigenvalue)
+        return 0.5 * (lo + hi), math.inf
+    frac = (np.arange(n_scan) + 0.5) / n_scan
+    mus = lo + (hi - lo) * frac
+    vals = np.array([s(m) for m in mus])
+    if not np.any(np.isfinite(vals)):
+        return float(mus[n_scan // 2]), math.inf
+    i = int(np.nanargmin(np.where(np.isfinite(vals), vals, np.nan)))
+    a = mus[i - 1] if i > 0 else lo + 1e-6 * (hi - lo)
+    b = mus[i + 1] if i < n_scan - 1 else hi - 1e-6 * (hi - lo)
+    res = optimize.minimize_scalar(
+        s, bounds=(a, b), method="bounded", options={"xatol": 1e-6 * (hi - lo), "maxiter": 40}
+    )
+    if res.fun <= vals[i]:
+        return float(res.x), float(res.fun)
+    return float(mus[i]), float(vals[i])
+
+
+def _check_lam_grid(lam_grid):
+    g = np.unique(np.asarray(lam_grid, dtype=float).ravel())
+    if g.size < 1 or not np.all(np.isfinite(g)) or np.any(g <= -1.0):
+        raise ValueError(f"lam_grid must be a non-empty 1-D array of finite values > -1, got {lam_grid!r}")
+    return g
+
+
 def fit_lam_mu(
     points,
     displacements,
@@ -187,8 +303,38 @@ def fit_lam_mu(
     h: float = 0.25,
     max_solves: int = 60,
     require_identifiable: bool = False,
+    scan: bool = True,
+    lam_grid=None,
+    n_scan: int = 8,
 ) -> LamMuFit:
     r"""Least-squares fit of (λ, μ) to displacement vectors with the FEM as forward model.
+
+    Method (``scan=True``):
+
+    1. **Interval.** The misfit has a pole at every discrete eigenvalue
+       μ_n(λ) of the forward model's operator (:func:`screenfem.spectrum`) that
+       the load excites, which on a non-radial container is nearly all of them:
+       between consecutive eigenvalues it has its own local minimum. The start
+       fixes the interval index ``n`` = number of eigenvalues below μ0 at λ0;
+       the fit searches the cell μ_{n}(λ) < μ < μ_{n+1}(λ) (ascending, counted
+       from 1), a strip in the (λ, μ) plane bounded by two increasing curves.
+       On an axisymmetric geometry only the radial resonances (1+λ)κ_n²
+       (:func:`screenfem.analytic.bessel_resonances`) are excited and bound
+       the interval, and λ stays at λ0 (it is not identifiable).
+    2. **Scan.** For every λ of ``lam_grid`` the misfit is minimised over μ in
+       the interval at that λ (``n_scan`` samples, then bounded Brent); the
+       profile is then refined by bounded Brent in ln(1+λ) between the grid
+       neighbours of its best point. The misfit is not linear in λ for fixed μ
+       (λ enters the operator, not an amplitude), so λ cannot be eliminated by
+       linear least squares.
+    3. **Refine.** Trust-region least squares in (λ, μ) from the best scan
+       point (with ``scan=False``: from the start), with the budget
+       ``max_solves``. It counts as converged when the optimizer met a
+       criterion **and** the solution lies in the start's interval (checked
+       with or without the scan).
+
+    A fit that did not converge emits :class:`~screenfem.FitConvergenceWarning`
+    and reports NaN error bars and covariance.
 
     Parameters
     ----------
@@ -201,18 +347,32 @@ def fit_lam_mu(
     d0 : float
         Imposed radial displacement on the grain (length), from the data.
     lam0, mu0 : float
-        Start: λ0 > −1 (dimensionless), μ0 (1/length²), within the right
-        interval between resonances (the fit is local).
+        Start: λ0 > −1 (dimensionless), μ0 (1/length²). With ``scan`` only
+        the interval between resonances that (λ0, μ0) lies in matters (and
+        λ0, which joins the grid); without it the fit is local.
     weights : array_like, shape (n,) or (2, n), optional
         Relative weights per point (or per component), e.g. 1/err²; zero drops a point.
     degree, h : int, float
         FEM discretisation (see :func:`screenfem.solve`); keep it fixed across
-        fits so the cached operators are reused.
+        fits so the cached operators and eigenvalues are reused. Every solve
+        of the fit uses this one mesh (``layer=0``, also for μ < 0, where
+        :func:`screenfem.solve` would otherwise build a boundary-layer mesh per
+        μ): the misfit is then a smooth function of (λ, μ), and its poles are
+        the eigenvalues of :func:`screenfem.spectrum` on that mesh.
     max_solves : int
-        Budget of forward solves (about 3 per iteration); ``converged`` is
-        False when it is exhausted.
+        Budget of forward solves of the refinement (about 3 per iteration),
+        ≥ 1; the scan's solves are not counted. ``converged`` is False when it
+        is exhausted.
     require_identifiable : bool
         Raise ValueError instead of returning a fit with ``identifiable = False``.
+    scan : bool
+        Scan the start's interval first (default); False: local fit from the start.
+    lam_grid : array_like, shape (k,), optional
+        λ values (each > −1) of the scan, λ0 added. Default: 13 values with
+        1 + λ log-spaced by √2 over [0.30, 19] (λ from −0.70 to 18), clear of
+        λ = 0 (where every eigenvalue is double).
+    n_scan : int
+        μ samples per interval and λ, ≥ 4.
 
     Returns
     -------
@@ -223,7 +383,13 @@ def fit_lam_mu(
     ValueError
         Invalid input; with ``require_identifiable``, a non-identifiable λ.
     ResonanceError
-        When the start itself is at a resonance.
+        With ``scan=False``, when the start itself is at a resonance.
+
+    Warns
+    -----
+    FitConvergenceWarning
+        The refinement exhausted ``max_solves`` or ended outside the start's
+        interval; the errors are NaN.
     """
     t_start = time.perf_counter()
     if require_identifiable and getattr(geometry, "is_axisymmetric", False):
@@ -236,6 +402,11 @@ def fit_lam_mu(
     lam0, mu0 = check_finite("lam0", lam0), check_finite("mu0", mu0)
     if lam0 <= -1.0:
         raise ValueError(f"lam0 must be > -1, got {lam0!r}")
+    if isinstance(max_solves, bool) or not isinstance(max_solves, int | np.integer) or max_solves < 1:
+        raise ValueError(f"max_solves must be an integer >= 1, got {max_solves!r}")
+    if isinstance(n_scan, bool) or not isinstance(n_scan, int | np.integer) or n_scan < 4:
+        raise ValueError(f"n_scan must be an integer >= 4, got {n_scan!r}")
+    grid = _check_lam_grid(_DEFAULT_LAM_GRID if lam_grid is None else lam_grid)
     sw = np.sqrt(w).ravel()
     obs = d.ravel()
     m = int(np.count_nonzero(sw))
@@ -247,12 +418,57 @@ def fit_lam_mu(
     def forward(p, check):
         n_solves[0] += 1
         sol = solve(
-            geometry, lam=float(p[0]), mu=float(p[1]), d0=d0, degree=degree, h=h,
+            geometry, lam=float(p[0]), mu=float(p[1]), d0=d0, degree=degree, h=h, layer=0.0,
             check_resonance=check,
         )  # fmt: skip
         return sol, sol.displacement(x).ravel()
 
-    start = np.array([lam0, mu0])
+    def misfit(lam, mu):
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", NearResonanceWarning)
+                _, model = forward((lam, mu), check=False)
+        except ResonanceError:
+            return math.inf
+        r = sw * (obs - model)
+        val = float(r @ r)
+        return val if math.isfinite(val) else math.inf
+
+    profile = ()
+    index = _interval_index(geometry, lam0, mu0, degree, h)
+    if scan:
+        axisym = bool(getattr(geometry, "is_axisymmetric", False))
+        lams = np.array([lam0]) if axisym else np.union1d(grid, [lam0])
+
+        def best_at(lam):
+            lo, hi = _band(geometry, lam, index, degree, h, lam0, mu0)
+            mu, s = _best_in_band(lambda t: misfit(lam, t), lo, hi, n_scan)
+            return mu, s
+
+        prof = [(float(lam), *best_at(lam)) for lam in lams]
+        k = int(np.argmin([p[2] for p in prof]))
+        best = prof[k]
+        if len(prof) > 1:
+            u = np.log1p(lams)
+            a, b = u[max(k - 1, 0)], u[min(k + 1, len(u) - 1)]
+            found = {}
+
+            def by_u(t):
+                found[t] = best_at(math.expm1(t))
+                return found[t][1]
+
+            res_u = optimize.minimize_scalar(
+                by_u, bounds=(a, b), method="bounded", options={"xatol": 1e-3, "maxiter": 20}
+            )
+            t = float(res_u.x)
+            if t in found and found[t][1] < best[2]:
+                best = (math.expm1(t), *found[t])
+        profile = tuple(sorted(prof + ([best] if best not in prof else []), key=lambda q: q[0]))
+        start = np.array([best[0], best[1]])
+    else:
+        start = np.array([lam0, mu0])
+    n_scan_solves = n_solves[0]
+
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", NearResonanceWarning)
         _, model0 = forward(start, check=False)  # a start at a resonance raises here
@@ -269,7 +485,7 @@ def fit_lam_mu(
             return np.full(obs.size, big)
         return sw * (obs - model)
 
-    scale = np.array([1.0 + abs(lam0), max(abs(mu0), 1.0)])
+    scale = np.array([1.0 + abs(start[0]), max(abs(start[1]), 1.0)])
     # trf does not count the Jacobian's 2 solves per iteration in max_nfev.
     res = optimize.least_squares(
         resid, start, jac="2-point", diff_step=_DIFF_STEP,
@@ -278,17 +494,23 @@ def fit_lam_mu(
     )  # fmt: skip
     p, J, cost = res.x, res.jac, res.cost
     converged, message = bool(res.status > 0), str(res.message)
+    lam, mu = float(p[0]), float(p[1])
+    interval = _band(geometry, lam, index, degree, h, lam0, mu0)
+    if not interval[0] < mu < interval[1]:
+        converged = False
+        message = (
+            f"{message}; the solution left the start's interval between resonances "
+            f"(index {index}: ({interval[0]:.6g}, {interval[1]:.6g}) at lam = {lam:.6g})"
+        )
     with warnings.catch_warnings(record=True):
         warnings.simplefilter("always", NearResonanceWarning)
         n_solves[0] += 1  # estimate_error solves once more on a mesh of size 2h
         sol = solve(
-            geometry, lam=float(p[0]), mu=float(p[1]), d0=d0, degree=degree, h=h,
-            estimate_error=True,
+            geometry, lam=lam, mu=mu, d0=d0, degree=degree, h=h, layer=0.0, estimate_error=True,
         )  # fmt: skip
     n_solves[0] += 1
     model_norm = float(np.linalg.norm(sw * sol.displacement(x).ravel()))
     s = 2.0 * float(cost)
-    lam, mu = float(p[0]), float(p[1])
     ident, sens, reason = _identifiability(geometry, J, model_norm, lam, mu, sol.error_estimate)
     try:
         cov = np.linalg.inv(J.T @ J) * (s / (m - 2))
@@ -301,6 +523,16 @@ def fit_lam_mu(
         err = np.full(2, math.inf)
         if require_identifiable:
             raise ValueError(f"lam and mu are not separately identifiable: {reason}")
+    if not converged:
+        # The curvature where the optimizer stopped is no error bar.
+        err, cov, k_err = np.full(2, math.nan), np.full((2, 2), math.nan), math.nan
+        warnings.warn(
+            f"fit_lam_mu did not converge ({message}); lam = {lam:.6g}, mu = {mu:.6g} "
+            "are where it stopped, their errors are NaN (raise max_solves, or check the start's "
+            "interval between resonances)",
+            FitConvergenceWarning,
+            stacklevel=2,
+        )
     return LamMuFit(
         lam=lam,
         lam_err=float(err[0]),
@@ -320,6 +552,10 @@ def fit_lam_mu(
         message=message,
         amplification=float(sol.amplification),
         seconds=time.perf_counter() - t_start,
+        interval_index=index,
+        interval=(float(interval[0]), float(interval[1])),
+        scan_profile=profile,
+        n_scan_solves=n_scan_solves,
     )
 
 
@@ -427,6 +663,8 @@ def fit_lam_mu_from_result(
     h: float = 0.25,
     max_solves: int = 60,
     require_identifiable: bool = False,
+    scan: bool = True,
+    lam_grid=None,
 ) -> GrainLamMuFit:
     """Fit (λ, μ) to the coarse-grained displacement of an inflation result (duck-typed).
 
@@ -454,7 +692,7 @@ def fit_lam_mu_from_result(
         Of the comparison points; default 2 × width and 2 × width. Points
         closer than ~2 widths carry strongly correlated kernel averages, which
         the residual-based errors (independent errors assumed) would overcount.
-    truncate, degree, h, max_solves, require_identifiable
+    truncate, degree, h, max_solves, require_identifiable, scan, lam_grid
         As in :func:`screenfem.profiles.coarse_grain` and :func:`fit_lam_mu`.
 
     Returns
@@ -482,6 +720,7 @@ def fit_lam_mu_from_result(
     x, d = x[:, ok], d[:, ok]
     fit = fit_lam_mu(
         x, d, geometry, d0=1.0, lam0=lam0, mu0=mu0, degree=degree, h=h,
-        max_solves=max_solves, require_identifiable=require_identifiable,
+        max_solves=max_solves, require_identifiable=require_identifiable, scan=scan,
+        lam_grid=lam_grid,
     )  # fmt: skip
     return GrainLamMuFit(fit=fit, points=x, displacement=d, geometry=geometry, width=width)

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 import screenfem as sf
+from screenfem._exceptions import FitConvergenceWarning
 from screenfem.fit_fem import LamMuFit, fit_lam_mu
 
 H = 0.25  # coarse: data and forward model share the mesh, so recovery is exact up to noise
@@ -38,7 +39,7 @@ def test_recovers_lam_and_mu_off_centre_in_perturbed_container():
     assert fit.mu_err < 0.05 * MU
     assert abs(fit.kappa_sq - MU / (1 + LAM)) < 3 * fit.kappa_sq_err
     assert fit.amplification < 100
-    assert fit.n_solves <= 40
+    assert fit.n_solves - fit.n_scan_solves <= 40  # the refinement, from the scan's best point
     assert fit.n_points == 150
     assert fit.covariance.shape == (2, 2)
     # λ's signal ≫ the discretisation error: a genuine symmetry breaking
@@ -96,6 +97,12 @@ def test_invalid_input_raises_before_solving():
         fit_lam_mu(x, x + 1, PERTURBED, weights=np.ones(4), **kw)
     with pytest.raises(ValueError, match="lam0"):
         fit_lam_mu(x, x + 1, PERTURBED, d0=D0, lam0=-1.0, mu0=MU0, h=H)
+    with pytest.raises(ValueError, match="max_solves must be an integer >= 1"):
+        fit_lam_mu(x, x + 1, PERTURBED, max_solves=0, **kw)
+    with pytest.raises(ValueError, match="n_scan must be an integer >= 4"):
+        fit_lam_mu(x, x + 1, PERTURBED, n_scan=3, **kw)
+    with pytest.raises(ValueError, match="lam_grid .* > -1"):
+        fit_lam_mu(x, x + 1, PERTURBED, lam_grid=[0.0, -1.5], **kw)
 
 
 def _grain_result(noise, seed):
@@ -152,3 +159,91 @@ def test_from_result_noisy_particles_recovered_within_errors():
     assert abs(fit.lam - LAM) < 3 * fit.lam_err, (fit.lam, fit.lam_err)
     assert abs(fit.mu - MU) < 3 * fit.mu_err, (fit.mu, fit.mu_err)
     assert fit.lam_err < 0.2 * LAM
+
+
+# --------------------------------------------------------------------------
+# global in the start's interval between resonances (issue 20)
+# --------------------------------------------------------------------------
+# The issue's container: r_out/r_in = 20, a 10 % m = 3 outline, the grain 0.1 off centre.
+# At μ = 60 the misfit has a pole at nearly every one of the ~12 eigenvalues below
+# and a local minimum between each pair: a local fit from the right interval wandered
+# off (to λ → −1, μ → 0, or to the minimum of a neighbouring interval).
+OFF = sf.PerturbedAnnulus(r_in=0.05, r_out=1.0, modes=((3, 0.1, 0.0),), offset=(0.1, 0.0))
+LAM_T, MU_T = 3.0, 60.0  # amplification ≈ 32, the interval (56.5, 61.9) at λ = 3
+
+
+def _off_data(seed=0, n=150, noise=0.01):
+    rng = np.random.default_rng(seed)
+    theta, r = rng.uniform(0, 2 * np.pi, n), rng.uniform(0.15, 0.75, n)
+    c = OFF.inner_center
+    x = np.stack([c[0] + r * np.cos(theta), c[1] + r * np.sin(theta)])
+    sol = sf.solve(OFF, lam=LAM_T, mu=MU_T, d0=D0, h=H)
+    assert sol.amplification < 100
+    d = sol.displacement(x)
+    return x, d + noise * np.abs(d).mean() * rng.standard_normal(d.shape)
+
+
+def _truth_interval_starts():
+    """Starts (λ0, μ0) in the truth's interval, from screenfem.spectrum directly: μ0 between
+    the same consecutive discrete eigenvalues (counted from below) as μ_T is at λ_T."""
+    ev_t = sf.spectrum(OFF, lam=LAM_T, near=0.0, k=32, h=H).eigenvalues
+    n = int(np.count_nonzero(ev_t < MU_T))
+    assert 0 < n < 30
+    starts = []
+    # λ0 far below and above the truth, μ0 near either end and in the middle of the interval
+    for lam0, frac in ((-0.5, 0.5), (0.0, 0.1), (0.7, 0.9), (10.0, 0.5)):
+        ev = sf.spectrum(OFF, lam=lam0, near=0.0, k=32, h=H).eigenvalues
+        starts.append((lam0, ev[n - 1] + frac * (ev[n] - ev[n - 1])))
+    return n, starts
+
+
+def test_scan_recovers_lam_mu_from_any_start_in_the_truths_interval():
+    x, d = _off_data()
+    n, starts = _truth_interval_starts()
+    local_failures = 0
+    for lam0, mu0 in starts:
+        fit = fit_lam_mu(x, d, OFF, d0=D0, lam0=lam0, mu0=mu0, h=H)
+        assert fit.interval_index == n
+        assert fit.converged, (lam0, mu0, fit.message)
+        assert fit.identifiable, fit.reason
+        # stated tolerance: |Δλ| < 0.01, |Δμ| < 0.05 (measured: 6e-5 and 3e-4, errors 1e-3, 9e-3)
+        assert abs(fit.lam - LAM_T) < 0.01, (lam0, mu0, fit.lam)
+        assert abs(fit.mu - MU_T) < 0.05, (lam0, mu0, fit.mu)
+        assert abs(fit.lam - LAM_T) < 3 * fit.lam_err
+        assert abs(fit.mu - MU_T) < 3 * fit.mu_err
+        assert fit.interval[0] < fit.mu < fit.interval[1]
+        assert len(fit.scan_profile) >= 13
+        # The scan matters: the local fit from the same start (measured: from every one
+        # of these) ends elsewhere, and then says so.
+        with pytest.warns(FitConvergenceWarning):
+            local = fit_lam_mu(x, d, OFF, d0=D0, lam0=lam0, mu0=mu0, h=H, scan=False)
+        local_failures += abs(local.lam - LAM_T) > 0.1
+        assert not local.converged
+        assert np.isnan(local.lam_err) and np.isnan(local.mu_err)
+    assert local_failures == len(starts)
+
+
+def test_not_converged_warns_and_reports_nan_errors():
+    x, d = _off_data(seed=1)  # seed: arbitrary
+    _, starts = _truth_interval_starts()
+    lam0, mu0 = starts[-1]
+    # the solve budget of the refinement exhausted after the scan
+    with pytest.warns(FitConvergenceWarning, match="did not converge"):
+        fit = fit_lam_mu(x, d, OFF, d0=D0, lam0=lam0, mu0=mu0, h=H, max_solves=3)
+    assert not fit.converged
+    assert fit.n_scan_solves > 0 and len(fit.scan_profile) >= 13  # the scan ran first
+    for v in (fit.lam_err, fit.mu_err, fit.kappa_sq_err):
+        assert np.isnan(v)
+    assert np.all(np.isnan(fit.covariance))
+    assert np.isfinite(fit.lam) and np.isfinite(fit.mu)  # where it stopped, for the record
+    # ... and without the scan, at the start's own curvature
+    with pytest.warns(FitConvergenceWarning, match="did not converge"):
+        fit = fit_lam_mu(x, d, OFF, d0=D0, lam0=LAM_T, mu0=MU_T * 0.99, h=H, max_solves=3,
+                         scan=False)  # fmt: skip
+    assert not fit.converged and np.isnan(fit.lam_err) and np.isnan(fit.mu_err)
+    # Leaving the start's interval is no convergence either, whatever the optimizer says:
+    # the local fit from (0.7, ...) meets ftol in a neighbouring interval's minimum.
+    lam0, mu0 = starts[2]
+    with pytest.warns(FitConvergenceWarning, match="left the start's interval"):
+        fit = fit_lam_mu(x, d, OFF, d0=D0, lam0=lam0, mu0=mu0, h=H, scan=False)
+    assert not fit.converged and np.isnan(fit.lam_err)
