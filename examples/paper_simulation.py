@@ -93,7 +93,7 @@ def _key(p, n, seed, d0=None, protocol=None):
 
 def compressed(out: Path, p: float, n: int, seed: int):
     """Compressed packing of (P̃, N, seed), from OUT/packings or computed (checkpointed)."""
-    from screenfem.dem import ProtocolParams, compress, random_packing
+    from screenfem.dem import CompressionMethod, ProtocolParams, compress, random_packing
     from screenfem.dem.io import load_compression, save_compression
 
     path = out / "packings" / f"{_key(p, n, seed)}.npz"
@@ -101,7 +101,10 @@ def compressed(out: Path, p: float, n: int, seed: int):
         return load_compression(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     t0 = time.monotonic()
-    res = compress(random_packing(n, packing_fraction=0.45, seed=seed), ProtocolParams(pressure=p),
+    # the loose frictional packings of the recorded study (examples/preparation_study.py
+    # compares them with the default frictionless preparation)
+    params = ProtocolParams(pressure=p, method=CompressionMethod.HERTZ_SCALING)
+    res = compress(random_packing(n, packing_fraction=0.45, seed=seed), params,
                    checkpoint=path.with_suffix(".ckpt.npz"), resume=True)
     save_compression(path, res)
     path.with_suffix(".ckpt.npz").unlink(missing_ok=True)
@@ -122,7 +125,8 @@ def run_task(out: Path, task, bins: int) -> dict:
 
     p, n, seed, d0f, protocol = task
     comp = compressed(out, p, n, seed)
-    params = dataclasses.replace(comp.params, d0_fraction=d0f, deflate=False, **PROTOCOLS[protocol])
+    params = dataclasses.replace(comp.params, d0_fraction=d0f, d0_overlaps=None, deflate=False,
+                                 **PROTOCOLS[protocol])
     comp = dataclasses.replace(comp, params=params)
     key = _key(*task)
     t0 = time.monotonic()
@@ -132,13 +136,14 @@ def run_task(out: Path, task, bins: int) -> dict:
     wall = time.monotonic() - t0
     prof = sf.profile_from_result(inf, bins=bins)
     r, d, w = prof.fit_inputs()
-    fit = sf.fit_kappa(r, d, r_in=prof.r_in, r_out=prof.r_out, weights=w)
+    fit = sf.fit_kappa(r, d, r_in=prof.r_in, r_out=prof.r_out, weights=w, gate=inf.check)
     np.savez_compressed(out / "tasks" / f"{key}.npz", before=inf.positions_before,
                         after=inf.positions_after, radii=inf.radii, rattlers=inf.rattlers,
                         inflated=inf.inflated, center=inf.center)
     return {
         "key": key, "pressure_target": p, "n": n, "seed": seed, "d0_fraction": d0f,
         "protocol": protocol, "pressure_before": comp.pressure,
+        "verdict": inf.check.verdict, "check": inf.check.to_dict(),
         "pressure_after": inf.pressure_after,
         "pressure_ratio": inf.pressure_after / comp.pressure,
         "packing_fraction": comp.packing.packing_fraction, "r_in": inf.r_in, "r_out": inf.r_out,

@@ -1,14 +1,18 @@
-"""``screenfem fit``: κ̃ and model choice from a LAMMPS dump pair.
+"""``screenfem fit``: the verdict, κ̃ and model choice of one inflation.
 
-    screenfem fit --lammps BEFORE.dump AFTER.dump --wall-radius R
-                  [--center X Y] [--inflated ID] [--bins N] [--branch screened] [--json]
+    screenfem fit --lammps BEFORE.dump AFTER.dump [--wall-radius R] [--center X Y]
+                  [--inflated ID]
+    screenfem fit --run DIR                       (a `screenfem dem run` directory)
+    screenfem fit --tracks BEFORE.csv [AFTER.csv] [--frames A B] [--wall-radius R]
+                  [--center X Y] [--inflated ID]
+        common: [--bins N] [--branch screened] [--alpha A] [--noise MODEL] [--out DIR] [--json]
 
-Pipeline: :func:`screenfem.inflation_io.inflation_from_dumps` (pair by id;
-inflated particle = the one whose radius grew; r_in, d0 from it) →
-:func:`screenfem.profiles.profile_from_result` (N equal bins on
-[r_in, r_out], rattlers flagged in a ``rattler`` column excluded) →
-:func:`screenfem.fit.fit_kappa` on the bins holding ≥ 3 particles, weighted
-by 1/d_err² (``--unweighted``: equal weights). With ``--json`` stdout
+Every source goes through :func:`screenfem.pipeline.analyse`: the jamming
+gate (the run's own, or rebuilt from positions and radii: P after/before and
+z of the non-rattlers), the angle-averaged profile (N equal bins on
+[r_in, r_out], rattlers excluded) and :func:`screenfem.fit_profile.fit_profile`;
+a collapsed packing gets the model ``"collapsed"``, not a κ̃. With ``--out``
+the profile, fit and figure are written there. With ``--json`` stdout
 carries exactly one JSON object; errors are one line on stderr and a
 non-zero exit status (2 for bad arguments, 1 for bad data).
 """
@@ -17,13 +21,7 @@ import argparse
 import json
 import sys
 
-from .fit import Branch, fit_kappa
-from .inflation_io import inflation_from_dumps
-from .profiles import profile_from_result
-
 __all__ = ["main"]
-
-_MIN_COUNT = 3
 
 
 class _ArgumentError(Exception):
@@ -36,111 +34,112 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = _Parser(
-        prog="screenfem fit", description="Fit κ̃ to the angle-averaged radial displacement."
-    )
-    p.add_argument(
-        "--lammps",
-        nargs=2,
-        metavar=("BEFORE", "AFTER"),
-        required=True,
-        help="LAMMPS dump custom files before and after the inflation (last snapshot used)",
-    )
-    p.add_argument(
-        "--wall-radius",
-        type=float,
-        default=None,
-        help="container radius r_out (default: detected as max |x - c| + radius)",
-    )
-    p.add_argument(
-        "--center",
-        type=float,
-        nargs=2,
-        metavar=("X", "Y"),
-        default=None,
-        help="origin of r (default: the inflated particle's position before)",
-    )
-    p.add_argument(
-        "--inflated",
-        type=int,
-        default=None,
-        metavar="ID",
-        help="id of the inflated particle (default: the one whose radius grew)",
-    )
-    p.add_argument(
-        "--bins", type=int, default=20, help="radial bins on [r_in, r_out] (default 20)"
-    )
-    p.add_argument(
-        "--branch",
-        choices=[b.name.lower() for b in Branch],
-        default="anomalous",
-        help="sign of mu of the one-parameter model (default anomalous)",
-    )
+    p = _Parser(prog="screenfem fit",
+                description="Gate, profile and kappa_tilde fit of one inflation.")
+    src = p.add_mutually_exclusive_group(required=True)
+    src.add_argument("--lammps", nargs=2, metavar=("BEFORE", "AFTER"),
+                     help="LAMMPS dump custom files before and after the inflation "
+                     "(last snapshot used)")
+    src.add_argument("--run", metavar="DIR", help="a `screenfem dem run` output directory")
+    src.add_argument("--tracks", nargs="+", metavar="CSV",
+                     help="tracked particles: BEFORE.csv AFTER.csv (x, y[, radius][, id]) or "
+                     "one trackpy-style table (frame, particle, x, y)")
+    p.add_argument("--frames", type=int, nargs=2, metavar=("A", "B"), default=None,
+                   help="frames before/after in a track table (default: first and last)")
+    p.add_argument("--wall-radius", type=float, default=None,
+                   help="container radius r_out (default: detected as max |x - c| + radius)")
+    p.add_argument("--center", type=float, nargs=2, metavar=("X", "Y"), default=None,
+                   help="container centre (default: the inflated particle's position / fitted)")
+    p.add_argument("--inflated", type=int, default=None, metavar="ID",
+                   help="id of the inflated particle (default: the one whose radius grew)")
+    p.add_argument("--friction", type=float, default=0.5,
+                   help="friction coefficient of the grains, for the gate's isostatic z "
+                   "(default 0.5; 0: frictionless)")
+    p.add_argument("--bins", type=int, default=20, help="radial bins on [r_in, r_out] (default 20)")
+    p.add_argument("--branch", choices=["anomalous", "screened"], default="anomalous",
+                   help="sign of mu of the one-parameter model (default anomalous)")
     p.add_argument("--alpha", type=float, default=0.01, help="significance level (default 0.01)")
-    p.add_argument("--kappa-tilde-max", type=float, default=40.0, help="upper end of the scan")
-    p.add_argument(
-        "--unweighted",
-        action="store_true",
-        help="equal weights for all bins (default: 1/standard error squared)",
-    )
+    p.add_argument("--kappa-tilde-max", type=float, default=40.0,
+                   help="upper end of the kappa_tilde scan (default 40)")
+    p.add_argument("--noise", default=None,
+                   help="noise model of the bins (default: the calibrated one; see "
+                   "screenfem.fit.NOISE_MODELS)")
+    p.add_argument("--out", default=None, help="write profile.json, fit.json, profile.png here")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     return p
 
 
+def _data(args):
+    if args.run is not None:
+        from .dem.rundir import load_run
+
+        run = load_run(args.run)
+        return run.inflation, run.inflation.check, args.run
+    if args.lammps is not None:
+        from .inflation_io import inflation_from_dumps
+
+        data = inflation_from_dumps(args.lammps[0], args.lammps[1], wall_radius=args.wall_radius,
+                                    center=args.center, inflated_id=args.inflated)
+        return data, None, f"{args.lammps[0]} {args.lammps[1]}"
+    from .tracks_io import inflation_from_tracks
+
+    if len(args.tracks) > 2:
+        raise ValueError(f"--tracks takes 1 or 2 files, got {len(args.tracks)}")
+    before, after = args.tracks[0], (args.tracks[1] if len(args.tracks) == 2 else None)
+    data = inflation_from_tracks(before, after, frames=args.frames, center=args.center,
+                                 wall_radius=args.wall_radius, inflated_id=args.inflated)
+    return data, None, " ".join(args.tracks)
+
+
 def _run(args) -> dict:
-    data = inflation_from_dumps(
-        args.lammps[0],
-        args.lammps[1],
-        wall_radius=args.wall_radius,
-        center=args.center,
-        inflated_id=args.inflated,
-    )
-    prof = profile_from_result(data, bins=args.bins, center=data.center)
-    r, d, w = prof.fit_inputs(min_count=_MIN_COUNT)
-    fit = fit_kappa(
-        r,
-        d,
-        r_in=data.r_in,
-        r_out=data.r_out,
-        d0=1.0,
-        weights=None if args.unweighted else w,
-        branch=Branch[args.branch.upper()],
-        alpha=args.alpha,
-        kappa_tilde_max=args.kappa_tilde_max,
-    )
-    out = fit.to_dict()
-    # d was divided by the physical d0 in the profile; report the physical one.
-    out["d0"] = data.d0
+    from .fit import Branch
+    from .pipeline import analyse, gate_from_positions, write_analysis
+
+    data, check, source = _data(args)
+    if check is None:
+        check = gate_from_positions(data, friction=args.friction)
+    kw = {"branch": Branch[args.branch.upper()], "alpha": args.alpha,
+          "kappa_tilde_max": args.kappa_tilde_max}
+    if args.noise is not None:
+        kw["noise"] = args.noise
+    an = analyse(data, check=check, bins=args.bins, source=source, **kw)
+    if args.out is not None:
+        write_analysis(args.out, an, title=f"screenfem fit: {source}")
+    out = an.fit.to_dict()
     out.update(
-        inflated_id=data.inflated_id,
-        center=data.center.tolist(),
-        r_out_detected=data.r_out_detected,
-        n_particles=int(data.ids.size),
-        n_rattlers=int(data.rattlers.sum()),
-        bins=args.bins,
-        weighted=not args.unweighted,
-        before=data.before_path,
-        after=data.after_path,
-    )
+        verdict=an.verdict, check=None if check is None else check.to_dict(), source=source,
+        d0=float(data.d0), inflated=int(data.inflated),
+        inflated_id=int(getattr(data, "inflated_id", data.inflated)),
+        center=[float(v) for v in data.center],
+        r_out_detected=bool(getattr(data, "r_out_detected", False)),
+        n_particles=int(len(data.positions_before)), n_rattlers=int(sum(data.rattlers)),
+        bins=args.bins)
     return out
 
 
+def _fmt(v, spec):
+    return "n/a" if v is None else format(v, spec)
+
+
 def _table(out: dict) -> str:
-    err = out["kappa_tilde_err"]
+    f, c = out, out["check"] or {}
+    err = f.get("kappa_tilde_err")
     rows = [
-        ("model", out["model"]),
-        ("kappa_tilde", f"{out['kappa_tilde']:.6g}" + ("" if err is None else f" +- {err:.3g}")),
-        ("best fit kappa_tilde", f"{out['best_kappa_tilde']:.6g}"),
-        ("p-value (F-test vs elastic)", f"{out['p_value']:.3g}"),
-        ("residual / elastic residual", f"{out['residual']:.4g} / {out['elastic_residual']:.4g}"),
-        ("AIC fit / elastic", f"{out['aic_fit']:.4g} / {out['aic_elastic']:.4g}"),
-        (
-            "r_in, r_out" + (" (detected)" if out["r_out_detected"] else ""),
-            f"{out['r_in']:.6g}, {out['r_out']:.6g}",
-        ),
+        ("verdict", f"{out['verdict']}" + (f" ({'; '.join(c['reasons'])})"
+                                           if c.get("reasons") else "")),
+        ("model", f["model"]),
+        ("kappa_tilde", _fmt(f.get("kappa_tilde"), ".6g")
+         + ("" if err is None else f" +- {err:.3g}")),
+        ("best fit kappa_tilde", _fmt(f.get("best_kappa_tilde"), ".6g")),
+        ("p-value (vs elastic)", _fmt(f.get("p_value"), ".3g")),
+        ("P after/before", _fmt(c.get("pressure_ratio"), ".4g")),
+        ("z before -> after", f"{_fmt(c.get('coordination_before'), '.3f')} -> "
+                              f"{_fmt(c.get('coordination_after'), '.3f')}"),
+        ("r_in, r_out" + (" (detected)" if out["r_out_detected"] else ""),
+         f"{f['r_in']:.6g}, {f['r_out']:.6g}"),
         ("d0", f"{out['d0']:.6g}"),
         ("inflated id", str(out["inflated_id"])),
-        ("points (bins used) / particles", f"{out['n_points']} / {out['n_particles']}"),
+        ("points (bins used) / particles", f"{f.get('n_points')} / {out['n_particles']}"),
     ]
     width = max(len(k) for k, _ in rows)
     return "\n".join(f"{k:<{width}}  {v}" for k, v in rows)
@@ -161,6 +160,9 @@ def main(argv: list[str] | None = None) -> int:
         msg = " ".join(str(e).split())
         print(f"screenfem fit: error: {msg}", file=sys.stderr)
         return 1
+    if out["verdict"] == "collapsed":
+        print("screenfem fit: WARNING: the packing collapsed under the inflation "
+              f"({'; '.join(out['check']['reasons'])}); no model is reported", file=sys.stderr)
     print(json.dumps(out) if args.json else _table(out))
     return 0
 

@@ -84,8 +84,8 @@ def _profile_stats(r, d, d0):
                 sign_change=bool(np.any(q < 0)))
 
 
-def _fits(scene, r, d, d_err, r_in, r_out, echo):
-    """fit.kappa / fit.shells on a profile d/d0 at r."""
+def _fits(scene, r, d, d_err, r_in, r_out, echo, gate=None):
+    """fit.kappa / fit.shells on a profile d/d0 at r (``gate``: the DEM's ResponseCheck)."""
     from .fit import Branch, fit_kappa
 
     out = {}
@@ -96,7 +96,8 @@ def _fits(scene, r, d, d_err, r_in, r_out, echo):
     if d_err is not None and np.all(np.isfinite(d_err[ok])) and np.all(d_err[ok] > 0):
         w = 1.0 / d_err[ok] ** 2
     k = fit_kappa(r[ok], d[ok], r_in=r_in, r_out=r_out, weights=w,
-                  branch=Branch[scene.fit.branch.name], kappa_tilde_max=scene.fit.kappa_tilde_max)
+                  branch=Branch[scene.fit.branch.name], kappa_tilde_max=scene.fit.kappa_tilde_max,
+                  gate=gate)
     out["kappa"] = {k2: v for k2, v in dataclasses.asdict(k).items() if k2 != "minima"}
     echo(f"fit: kappa_tilde = {k.kappa_tilde:.6g} +- {k.kappa_tilde_err:.3g} ({k.model}), "
          f"best {k.best_kappa_tilde:.6g}, p = {k.p_value:.3g}")
@@ -247,6 +248,7 @@ def _dem_task(scene: Scene, dem, echo, progress=None) -> dict:
         outline = np.asarray(scene.geometry.outline(256))
     params = ProtocolParams(pressure=dem.pressure, method=CompressionMethod(dem.method.value),
                             packing_fraction=dem.packing_fraction, d0_fraction=dem.d0_fraction,
+                            d0_overlaps=dem.d0_overlaps,
                             deflate=dem.deflate, law=ContactLaw(mu=dem.friction))
     packing = random_packing(dem.n, packing_fraction=dem.packing_fraction, seed=dem.seed,
                              outline=outline)
@@ -260,11 +262,15 @@ def _dem_task(scene: Scene, dem, echo, progress=None) -> dict:
                 pressure_wall=c.pressure_wall, pressure_after=res.pressure_after,
                 packing_fraction_jammed=c.packing.packing_fraction, r_in=res.r_in,
                 r_out=res.r_out, d0=res.d0, fire_steps=c.fire_steps + res.fire_steps,
+                verdict=res.check.verdict, check=res.check.to_dict(),
+                mean_overlap=c.mean_overlap, coordination=c.coordination,
+                rattler_fraction=c.rattler_fraction, method=c.method.value,
                 compression_wall_time=c.wall_time, rattlers=int(np.sum(c.rattlers)),
                 profile=dict(r=prof.r, d=prof.d, d_err=prof.d_err, counts=prof.counts))
     if res.residual_displacement is not None:
         task["residual_rms"] = float(np.sqrt(np.mean(np.sum(res.residual_displacement**2, 1))))
-    task["fit"] = _fits(scene, prof.r, prof.d, prof.d_err, res.r_in, res.r_out, echo)
+    task["fit"] = _fits(scene, prof.r, prof.d, prof.d_err, res.r_in, res.r_out, echo,
+                        gate=res.check)
     return task
 
 
@@ -278,6 +284,9 @@ def _dem(scene: Scene, out: Path, echo) -> dict:
 
         fit = task["fit"]["kappa"]
         kt = fit["best_kappa_tilde"]
+        if not math.isfinite(kt):  # collapsed: no fitted law to put on a mesh
+            echo(f"no FEM field: the DEM response is {task['verdict']}")
+            return result
         mu = mu_from_kappa_tilde(kt, r_out=task["r_out"], lam=3.0,
                                  screened=fit["branch"].value < 0)
         geom = Annulus(task["r_in"], task["r_out"])
@@ -343,7 +352,7 @@ def _figures(scene: Scene, result: dict, out: Path) -> list:
             t = result["dem"]
             pr = t["profile"]
             ax.errorbar(pr["r"] / t["r_out"], pr["d"], pr["d_err"], fmt="o", label="DEM")
-            if "kappa" in t["fit"]:
+            if "kappa" in t["fit"] and math.isfinite(t["fit"]["kappa"]["best_kappa_tilde"]):
                 from .analytic import radial_displacement
 
                 f = t["fit"]["kappa"]

@@ -21,8 +21,9 @@ is allowed, e.g. ``solver.degree = 7: must be one of 1, 2, 3, 4, 5, 6``)::
                  or mu = [k values]
     [solver]    field (bool: force the 2D FEM field), degree (1-4 or a list),
                 h (number or list) or tol
-    [dem]       n, pressure (P~ = P/k_n), seed, friction, d0_fraction, deflate,
-                packing_fraction, method ("hertz-scaling" | "paper"), bins
+    [dem]       n, pressure (P~ = P/k_n), seed, friction, d0_fraction | d0_overlaps,
+                deflate, packing_fraction,
+                method ("frictionless" | "hertz-scaling" | "paper"), bins
     [fit]       kappa (bool), shells (number of shells, 0 = none), branch
                 ("anomalous" | "screened"), kappa_tilde_max
     [output]    figures (bool), field ("none" | "vtu" | "xdmf"), points (profile samples)
@@ -103,6 +104,7 @@ class CompressionKind(enum.StrEnum):
 
     HERTZ_SCALING = "hertz-scaling"
     PAPER = "paper"
+    FRICTIONLESS = "frictionless"
 
 
 class BranchKind(enum.StrEnum):
@@ -440,9 +442,10 @@ class Dem:
     seed: int = 1
     friction: float = 0.5
     d0_fraction: float = 0.1
+    d0_overlaps: float | None = None
     deflate: bool = True
     packing_fraction: float = 0.45
-    method: CompressionKind = CompressionKind.HERTZ_SCALING
+    method: CompressionKind = CompressionKind.FRICTIONLESS
     bins: int = 20
 
 
@@ -450,10 +453,14 @@ def _dem(t: _Table) -> Dem:
     d = Dem(n=t.get("n", _count, 16000), pressure=t.get("pressure", _pressure, 2e-7),
             seed=t.get("seed", _natural, 1), friction=t.get("friction", _nonneg, 0.5),
             d0_fraction=t.get("d0_fraction", _fraction, 0.1),
+            d0_overlaps=t.get("d0_overlaps", _positive, None),
             deflate=t.get("deflate", _boolean, True),
             packing_fraction=t.get("packing_fraction", _packing_fraction, 0.45),
-            method=t.get("method", _enum(CompressionKind), CompressionKind.HERTZ_SCALING),
+            method=t.get("method", _enum(CompressionKind), CompressionKind.FRICTIONLESS),
             bins=t.get("bins", _count, 20))
+    if "d0_fraction" in t.raw and "d0_overlaps" in t.raw:
+        raise SceneError(f"{t.key('d0_overlaps')}: give d0_fraction (of r_in) or d0_overlaps "
+                         "(mean overlaps), not both")
     t.done()
     return d
 

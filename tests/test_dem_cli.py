@@ -36,13 +36,14 @@ def test_bad_input_one_line_error(argv, capsys):
 def test_run_and_resume(tmp_path, capsys):
     out = tmp_path / "run"
     argv = ["run", "--n", "80", "--pressure", "2e-6", "--seed", "3", "--out", str(out),
-            "--quiet", "--d0-fraction", "0.02"]
+            "--quiet"]
     assert main(argv) == 0
     first = json.loads(capsys.readouterr().out)
     assert abs(first["pressure"] / 2e-6 - 1) <= 0.02
     summary = json.loads((out / "summary.json").read_text())
     assert summary["n"] == 80
-    assert summary["method"] == "hertz-scaling"
+    assert summary["method"] == "frictionless"
+    assert summary["verdict"] == "response"
     with np.load(out / "inflation.npz") as z:
         assert z["positions_after"].shape == (80, 2)
     # a second run into the same directory must refuse, a resume must reproduce
@@ -56,7 +57,7 @@ def test_run_and_resume(tmp_path, capsys):
 def test_run_threads_reach_the_protocol(tmp_path, capsys):
     out = tmp_path / "run2"
     assert main(["run", "--n", "80", "--pressure", "2e-6", "--seed", "3", "--out", str(out),
-                 "--quiet", "--d0-fraction", "0.02", "--no-deflate", "--threads", "2"]) == 0
+                 "--quiet", "--no-deflate", "--threads", "2"]) == 0
     summary = json.loads((out / "summary.json").read_text())
     assert summary["params"]["numerics"]["threads"] == 2
     assert abs(summary["pressure"] / 2e-6 - 1) <= 0.02
@@ -77,3 +78,120 @@ def test_bench_example_writes_json(tmp_path, capsys):
     assert [r["screenfem"]["n"] for r in rows] == [200, 400]
     assert all(r["screenfem"]["particle_steps_per_s"] > 1e5 for r in rows)
     assert "M particle-steps/s" in capsys.readouterr().out
+
+
+RUN = ["run", "--n", "300", "--pressure", "2e-6", "--seed", "1", "--quiet"]
+
+
+@pytest.fixture(scope="module")
+def good_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("good") / "run"
+    assert main([*RUN, "--out", str(out)]) == 0
+    return out
+
+
+def test_run_directory_holds_profile_fit_figure_and_dumps(good_run, capsys):
+    from screenfem.dem import load_run
+    from screenfem.dem.rundir import RUN_FILES
+
+    for name in RUN_FILES:
+        assert (good_run / name).stat().st_size > 0, name
+    assert not list(good_run.glob("*.ckpt*"))  # checkpoints removed at the end
+    summary = json.loads((good_run / "summary.json").read_text())
+    assert summary["verdict"] == "response"
+    assert summary["check"]["linearity"] < 0.1
+    assert summary["mean_overlap"] > 0 and summary["d0"] == pytest.approx(summary["mean_overlap"])
+    prof = json.loads((good_run / "profile.json").read_text())
+    assert len(prof["d"]) == 20 and prof["d0"] == summary["d0"]
+    fit = json.loads((good_run / "fit.json").read_text())
+    assert fit["verdict"] == "response" and fit["fit"]["model"] == summary["model"]
+    run = load_run(good_run)
+    assert run.verdict == "response"
+    assert run.inflation.check.to_dict() == summary["check"]
+    np.testing.assert_array_equal(run.compressed.packing.positions, run.inflation.positions_before)
+
+
+def test_fit_reads_a_run_directory_and_its_dumps(good_run, capsys):
+    from screenfem.fit_cli import main as fit_main
+
+    summary = json.loads((good_run / "summary.json").read_text())
+    assert fit_main(["--run", str(good_run), "--json"]) == 0
+    via_run = json.loads(capsys.readouterr().out)
+    assert via_run["verdict"] == "response" and via_run["model"] == summary["model"]
+    assert via_run["best_kappa_tilde"] == pytest.approx(summary["fit"]["best_kappa_tilde"])
+    # the dumps carry no forces: the gate is rebuilt from overlaps (no linearity: unchecked)
+    b, a = str(good_run / "before.dump"), str(good_run / "after.dump")
+    assert fit_main(["--lammps", b, a, "--json"]) == 0
+    via_dumps = json.loads(capsys.readouterr().out)
+    assert via_dumps["verdict"] == "unchecked"
+    assert via_dumps["check"]["pressure_ratio"] == pytest.approx(
+        summary["check"]["pressure_ratio"], rel=1e-3)
+
+
+def test_collapsed_run_warns_and_exits_nonzero(tmp_path, capsys):
+    out = tmp_path / "loose"
+    argv = [*RUN, "--method", "hertz-scaling", "--d0-fraction", "0.1", "--no-deflate",
+            "--out", str(out)]
+    assert main(argv) == 4
+    cap = capsys.readouterr()
+    assert "WARNING" in cap.err and "collapsed" in cap.err
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["verdict"] == "collapsed" and summary["model"] == "collapsed"
+    assert summary["kappa_tilde"] is None
+    # asked for: exit 0 (the finished run is read back, not recomputed)
+    assert main([*argv, "--resume", "--allow-collapse"]) == 0
+    from screenfem.fit_cli import main as fit_main
+
+    capsys.readouterr()
+    assert fit_main(["--lammps", str(out / "before.dump"), str(out / "after.dump"),
+                     "--json"]) == 0
+    cap = capsys.readouterr()
+    got = json.loads(cap.out)
+    assert got["verdict"] == "collapsed" and got["model"] == "collapsed"
+    assert "WARNING" in cap.err
+
+
+def test_interrupted_run_resumes_to_the_same_result(good_run, tmp_path, monkeypatch, capsys):
+    from screenfem.dem import progress
+
+    out = tmp_path / "killed"
+    calls = {"n": 0}
+    real = progress.Progress.update
+
+    def killing(self, *a, **k):
+        calls["n"] += 1
+        if calls["n"] == 150:  # inside the compression
+            raise KeyboardInterrupt
+        return real(self, *a, **k)
+
+    monkeypatch.setattr(progress.Progress, "update", killing)
+    assert main([*RUN, "--out", str(out), "--checkpoint-every", "0.001"]) == 130
+    assert (out / "compress.ckpt").exists()
+    monkeypatch.setattr(progress.Progress, "update", real)
+    assert main([*RUN, "--out", str(out), "--resume"]) == 0
+    a = json.loads((good_run / "summary.json").read_text())
+    b = json.loads((out / "summary.json").read_text())
+    for key in ("verdict", "check", "model", "pressure", "fit"):
+        assert a[key] == b[key], key
+
+
+def test_ladder_command(good_run, tmp_path, capsys):
+    out = tmp_path / "lad"
+    assert main(["ladder", str(good_run), "--out", str(out), "--overlaps", "0.5", "1", "2",
+                 "--no-paper", "--quiet"]) == 0
+    lad = json.loads((out / "ladder.json").read_text())
+    assert [r["d0_overlaps"] for r in lad["rungs"]] == pytest.approx([0.5, 1, 2])
+    assert lad["largest_linear_overlaps"] == pytest.approx(2.0)
+    assert (out / "ladder.png").stat().st_size > 0
+    assert "largest linear d0" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("argv, match", [
+    (["run", "--out", "X", "--n", "10", "--quiet"], "n=10 is too small"),
+    (["run", "--out", "X", "--n", "300", "--pressure", "2e-6", "--d0-overlaps", "1e5",
+      "--quiet"], "free space"),
+])
+def test_impossible_run_is_a_clear_error(tmp_path, capsys, argv, match):
+    argv = [str(tmp_path / "o") if a == "X" else a for a in argv]
+    assert main(argv) == 1
+    assert match in capsys.readouterr().err

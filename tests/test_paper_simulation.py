@@ -18,8 +18,14 @@ def test_small_grid_records_resumes_and_plots(tmp_path, monkeypatch):
     for rec, (p, _n, _seed, d0f, _prot) in zip(recs, tasks, strict=True):
         assert abs(rec["pressure_before"] / p - 1) <= 0.02     # the protocol's tolerance
         assert rec["d0"] == pytest.approx(d0f * rec["r_in"])
-        assert rec["fit"]["model"] in {"elastic", "anomalous"}
+        # a collapsed packing gets no model; the others one of the three outcomes
+        assert (rec["fit"]["model"] == "collapsed") == (rec["verdict"] == "collapsed")
+        assert rec["check"]["pressure_ratio"] == pytest.approx(rec["pressure_ratio"], rel=1e-12)
+        assert rec["verdict"] == rec["check"]["verdict"]
         assert (tmp_path / "tasks" / f"{rec['key']}.json").exists()
+    # 10 % of r_in unjams this loose frictional packing (P after/before 7.8e-8); 1 % does not
+    assert recs[0]["verdict"] == "collapsed" and recs[0]["pressure_ratio"] < 1e-3
+    assert recs[1]["verdict"] != "collapsed"
     # one packing compressed once, shared by the three inflations
     assert len(list((tmp_path / "packings").glob("*.npz"))) == 1
     # d0 = 0.01 r_in applied at once or in 50 relaxed increments: same packing,

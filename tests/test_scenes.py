@@ -167,7 +167,10 @@ def test_dem_paper_simulation_reduced(tmp_path):
     assert t["n"] == 120 and abs(t["pressure"] / 2e-6 - 1) <= 0.02
     assert t["d0"] == pytest.approx(0.1 * t["r_in"])
     assert np.nanmax(t["profile"]["d"]) > 0.3  # the grains next to the inflated one follow it
-    assert t["fit"]["kappa"]["model"] in ("elastic", "anomalous", "screened")
+    # 10 % of r_in is hundreds of mean overlaps: still jammed, not linear (the gate says so)
+    assert t["method"] == "frictionless" and t["verdict"] == "nonlinear"
+    assert t["check"]["pressure_ratio"] > 1
+    assert t["fit"]["kappa"]["verdict"] == "nonlinear"
     assert "residual_rms" in t  # deflated back
 
 

@@ -11,9 +11,13 @@ from screenfem.dem.errors import BlowUpError, BufferOverflowError, ConvergenceEr
 from screenfem.dem.packing import Packing, random_packing
 from screenfem.dem.params import ContactLaw, FireParams, Numerics
 from screenfem.dem.progress import Progress
+from screenfem.dem.gate import ResponseCheck, contact_state, response_check
 from screenfem.dem.inflation import inflate_center
+from screenfem.dem.io import load_compression, load_inflation, save_compression, save_inflation
+from screenfem.dem.ladder import InflationLadder, LadderRung, inflation_ladder
 from screenfem.dem.protocol import CompressionMethod, ProtocolParams, compress
 from screenfem.dem.results import CompressionResult, InflationResult, find_rattlers
+from screenfem.dem.rundir import DemRun, load_run
 from screenfem.dem.system import ContactNetwork, DiskSystem, FireResult
 
 __all__ = [
@@ -26,19 +30,41 @@ __all__ = [
     "ContactNetwork",
     "ConvergenceError",
     "DemError",
+    "DemRun",
     "DiskSystem",
     "FireParams",
     "FireResult",
+    "InflationLadder",
     "InflationResult",
+    "LadderRung",
     "Numerics",
     "Packing",
     "PolygonContainer",
     "Progress",
     "ProtocolParams",
+    "ResponseCheck",
     "compress",
+    "contact_state",
+    "export_lammps",
     "find_rattlers",
     "inflate_center",
+    "inflation_ladder",
+    "load_compression",
+    "load_inflation",
+    "load_run",
     "load_checkpoint",
     "random_packing",
+    "response_check",
     "save_checkpoint",
+    "save_compression",
+    "save_inflation",
 ]
+
+
+def __getattr__(name):
+    # the LAMMPS export pulls in nothing heavy, but keep it off the import path of the DEM
+    if name == "export_lammps":
+        from screenfem.dem.lammps_export import export_lammps
+
+        return export_lammps
+    raise AttributeError(f"module 'screenfem.dem' has no attribute {name!r}")

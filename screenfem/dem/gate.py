@@ -16,9 +16,11 @@ the linear response the continuum theory describes. Every inflation gets a
     rearrangements grew with the inflation).
 ``"collapsed"``
     Lost its contact network: P̃ after / before below
-    :data:`COLLAPSE_PRESSURE_RATIO`, or the non-rattlers' mean contact
-    number below the isostatic value of the law (3 with friction, 4 without;
-    rigidity needs at least that many).
+    :data:`COLLAPSE_PRESSURE_RATIO`, or the non-rattlers' constraint count
+    2(N_pairs + N_wall)/N below the isostatic value of the law (3 with
+    friction, 4 without; rigidity needs at least that many). A wall contact
+    counts twice there: it is not shared with another disk (at N = 80 the
+    plain mean contact number of a rigid frictional packing was 2.92).
 ``"unchecked"``
     Not collapsed, linearity not measured (a single pair of dumps).
 
@@ -75,8 +77,11 @@ class ResponseCheck:
         P̃ (or, from dumps, the Hertz virial in units of k_n) and their ratio.
     coordination_before, coordination_after : float
         Mean contact number of the non-rattlers of each state.
+    rigidity_before, rigidity_after : float
+        Constraint count per non-rattler, 2(N_pairs + N_wall)/N.
     coordination_min : float
-        The isostatic value below which the packing is collapsed.
+        The isostatic value of ``rigidity_after`` below which the packing is
+        collapsed.
     contacts_lost, contacts_gained : float
         Fraction of the contacts before that opened, and of new contacts,
         relative to the number of contacts before.
@@ -105,6 +110,8 @@ class ResponseCheck:
     pressure_ratio: float
     coordination_before: float
     coordination_after: float
+    rigidity_before: float
+    rigidity_after: float
     coordination_min: float
     contacts_lost: float
     contacts_gained: float
@@ -211,7 +218,8 @@ def deflation_fractions(before, after, deflated, live):
 
 
 def response_check(*, pressure_before: float, pressure_after: float, pairs_before, pairs_after,
-                   coordination_before: float, coordination_after: float, friction: float,
+                   coordination_before: float, coordination_after: float,
+                   rigidity_before: float, rigidity_after: float, friction: float,
                    d0: float, mean_overlap: float, r_in: float,
                    linearity: tuple[float, float] | None = None, linearity_d0: float | None = None,
                    plastic: tuple[float | None, float | None] = (None, None)) -> ResponseCheck:
@@ -225,6 +233,8 @@ def response_check(*, pressure_before: float, pressure_after: float, pairs_befor
         Touching pairs of both states.
     coordination_before, coordination_after : float
         Mean contact numbers of the non-rattlers.
+    rigidity_before, rigidity_after : float
+        Their constraint counts (wall contacts twice).
     friction : float
         Friction coefficient of the law (chooses the isostatic contact number).
     d0, mean_overlap, r_in : float
@@ -242,8 +252,8 @@ def response_check(*, pressure_before: float, pressure_after: float, pairs_befor
     reasons = []
     if not ratio >= COLLAPSE_PRESSURE_RATIO:
         reasons.append(f"P after/before = {ratio:.3g} < {COLLAPSE_PRESSURE_RATIO:g}")
-    if coordination_after < z_min:
-        reasons.append(f"z after = {coordination_after:.3f} < isostatic {z_min:g}")
+    if rigidity_after < z_min:
+        reasons.append(f"constraints per disk after = {rigidity_after:.3f} < isostatic {z_min:g}")
     lin = lin_p = None
     if linearity is not None:
         lin, lin_p = (float(x) for x in linearity)
@@ -262,7 +272,8 @@ def response_check(*, pressure_before: float, pressure_after: float, pairs_befor
         verdict=verdict, reasons=tuple(reasons), pressure_before=float(pressure_before),
         pressure_after=float(pressure_after), pressure_ratio=float(ratio),
         coordination_before=float(coordination_before),
-        coordination_after=float(coordination_after), coordination_min=z_min,
+        coordination_after=float(coordination_after), rigidity_before=float(rigidity_before),
+        rigidity_after=float(rigidity_after), coordination_min=z_min,
         contacts_lost=float(lost), contacts_gained=float(gained), linearity=lin,
         linearity_particles=lin_p, linearity_d0=None if linearity_d0 is None else
         float(linearity_d0), plastic_fraction=plastic[0], recovered_fraction=plastic[1],
@@ -284,7 +295,9 @@ def contact_state(positions, radii, *, center, r_out: float, friction: float = 0
     pairs : (M, 2) int
     pressure : float
         Virial pressure / k_n.
-    coordination : float
+    coordination, rigidity : float
+        Mean contact number and constraint count (wall contacts twice) of
+        the non-rattlers.
     """
     from scipy.spatial import cKDTree
 
@@ -322,6 +335,7 @@ def contact_state(positions, radii, *, center, r_out: float, friction: float = 0
             break
         ratt |= new
     n_live = int(np.count_nonzero(~ratt))
-    coord = float((2 * np.count_nonzero(live) + np.count_nonzero(~ratt[wall])) / n_live) \
-        if n_live else 0.0
-    return pairs, pressure, coord
+    if not n_live:
+        return pairs, pressure, 0.0, 0.0
+    npp, nw = int(np.count_nonzero(live)), int(np.count_nonzero(~ratt[wall]))
+    return pairs, pressure, (2 * npp + nw) / n_live, (2 * npp + 2 * nw) / n_live

@@ -192,8 +192,9 @@ def inflate_center(compressed: CompressionResult, d0: float | None = None, *,
             net1 = system.contacts()
             st["p_after"] = net1.pressure_virial / law.kn
             st["pairs_after"] = net1.pairs.tolist()
-            st["z_after"] = mean_coordination(
-                net1, find_rattlers(net1, system.n, _min_contacts(law)))
+            ratt1 = find_rattlers(net1, system.n, _min_contacts(law))
+            st["z_after"] = mean_coordination(net1, ratt1)
+            st["rigidity_after"] = mean_coordination(net1, ratt1, wall_weight=2)
             drv.save()
         after = np.array(st["after"])
         if st["stage"] == "deflate":
@@ -218,6 +219,7 @@ def inflate_center(compressed: CompressionResult, d0: float | None = None, *,
         pressure_before=compressed.pressure, pressure_after=float(st["p_after"]),
         pairs_before=net0.pairs, pairs_after=np.array(st["pairs_after"]).reshape(-1, 2),
         coordination_before=compressed.coordination, coordination_after=float(st["z_after"]),
+        rigidity_before=compressed.rigidity, rigidity_after=float(st["rigidity_after"]),
         friction=law.mu, d0=d0, mean_overlap=compressed.mean_overlap, r_in=r_in,
         linearity=lin, linearity_d0=d_ref if ref is not None else None,
         plastic=deflation_fractions(before, after, deflated, live))

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 import os
 
 import numpy as np
@@ -18,10 +19,12 @@ from screenfem.dem.protocol import (
     params_to_dict,
     system_from,
 )
+from screenfem.dem.gate import ResponseCheck
 from screenfem.dem.results import CompressionResult, InflationResult, find_rattlers
-from screenfem.dem.system import FireResult
+from screenfem.dem.system import ContactNetwork, FireResult
 
-__all__ = ["load_compression", "params_from_dict", "save_compression", "save_inflation"]
+__all__ = ["load_compression", "load_inflation", "params_from_dict", "save_compression",
+           "save_inflation"]
 
 
 def params_from_dict(d: dict) -> ProtocolParams:
@@ -76,8 +79,9 @@ def save_inflation(path: str | os.PathLike, res: InflationResult) -> None:
     arrays = {"positions_before": res.positions_before, "positions_after": res.positions_after,
               "radii": res.radii, "center": res.center, "rattlers": res.rattlers,
               "outline": res.outline}
-    if res.positions_deflated is not None:
-        arrays["positions_deflated"] = res.positions_deflated
+    for name in ("positions_deflated", "positions_reference"):
+        if getattr(res, name) is not None:
+            arrays[name] = getattr(res, name)
     for name in ("contacts_before", "contacts_after"):
         net = getattr(res, name)
         if net is not None:
@@ -85,5 +89,47 @@ def save_inflation(path: str | os.PathLike, res: InflationResult) -> None:
             arrays[f"{name}_pair_forces"] = net.pair_forces
     meta = {"inflated": res.inflated, "r_in": res.r_in, "r_out": res.r_out, "d0": res.d0,
             "pressure": res.pressure, "pressure_after": res.pressure_after,
-            "fire_steps": res.fire_steps, "params": params_to_dict(res.params)}
+            "fire_steps": res.fire_steps, "md_steps": res.md_steps,
+            "mean_overlap": res.mean_overlap, "params": params_to_dict(res.params),
+            "check": None if res.check is None else res.check.to_dict()}
     save_checkpoint(path, arrays, meta)
+
+
+def _check_from_dict(d: dict | None) -> ResponseCheck | None:
+    if d is None:
+        return None
+    names = {f.name for f in dataclasses.fields(ResponseCheck)}
+    kw = {k: v for k, v in d.items() if k in names}
+    kw["reasons"] = tuple(kw["reasons"])
+    for k in ("pressure_before", "pressure_after", "pressure_ratio", "coordination_before",
+              "coordination_after", "rigidity_before", "rigidity_after", "coordination_min", "contacts_lost", "contacts_gained",
+              "d0", "d0_overlaps", "d0_fraction"):
+        if kw[k] is None:  # strict JSON wrote a non-finite number as null
+            kw[k] = math.nan
+    return ResponseCheck(**kw)
+
+
+def load_inflation(path: str | os.PathLike) -> InflationResult:
+    """Read a file written by :func:`save_inflation` (contact networks: pairs and forces only)."""
+    arrays, meta = load_checkpoint(path)
+    nets = {}
+    for name in ("contacts_before", "contacts_after"):
+        if f"{name}_pairs" in arrays:
+            nets[name] = ContactNetwork(
+                pairs=arrays[f"{name}_pairs"], pair_forces=arrays[f"{name}_pair_forces"],
+                wall_disks=np.zeros(0, dtype=np.int64), wall_forces=np.zeros((0, 4)),
+                coordination=np.zeros(0, dtype=np.int64), pressure_virial=math.nan,
+                pressure_wall=math.nan, mean_overlap_ratio=math.nan, elastic_energy=math.nan)
+    return InflationResult(
+        positions_before=arrays["positions_before"], positions_after=arrays["positions_after"],
+        radii=arrays["radii"], inflated=int(meta["inflated"]), r_in=meta["r_in"],
+        r_out=meta["r_out"], d0=meta["d0"], center=arrays["center"],
+        rattlers=arrays["rattlers"].astype(bool), pressure=meta["pressure"],
+        params=params_from_dict(meta["params"]), outline=arrays["outline"],
+        contacts_before=nets.get("contacts_before"), contacts_after=nets.get("contacts_after"),
+        pressure_after=meta["pressure_after"],
+        positions_deflated=arrays.get("positions_deflated"),
+        fire_steps=meta["fire_steps"], md_steps=meta.get("md_steps", 0),
+        check=_check_from_dict(meta.get("check")),
+        positions_reference=arrays.get("positions_reference"),
+        mean_overlap=meta.get("mean_overlap", math.nan))

@@ -1,16 +1,16 @@
 """The inflation ladder: one packing inflated by d0 = δ̄/8 … 1024 δ̄ (and the paper's 10 %).
 
 Each rung starts from the same compressed state, so the rungs differ only in
-d0. A rung is compared with the rung below it (d0/2: the single run's
-linearity test) and with the smallest rung (the linear limit), and gets the
-gate's verdict (:mod:`screenfem.dem.gate`). The largest linear d0 is the
-largest rung that, with every rung below it, is a ``"response"`` and stays
-within :data:`~screenfem.dem.gate.LINEARITY_TOL` of the linear limit.
+d0. A rung is compared with the rung below it (d0/2 on the default ladder),
+with the gate's reference inflation min(d0/2, δ̄) (which gives its verdict,
+as for a single run: :mod:`screenfem.dem.gate`) and with the smallest rung
+(the linear limit). The largest linear d0 is the largest rung that, with
+every rung below it, is a ``"response"`` and stays within
+:data:`~screenfem.dem.gate.LINEARITY_TOL` of the linear limit.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import math
 import os
@@ -20,7 +20,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from screenfem.dem.gate import LINEARITY_TOL, linearity, response_check
-from screenfem.dem.inflation import central_disk, inflate_center
+from screenfem.dem.inflation import central_disk, inflate_center, reference_d0
 from screenfem.dem.progress import Progress
 from screenfem.dem.results import CompressionResult
 
@@ -34,9 +34,11 @@ DEFAULT_OVERLAPS = tuple(2.0**k for k in range(-3, 11))
 class LadderRung:
     """One inflation of the ladder (lengths in the packing's units).
 
-    ``linearity`` compares the profile with the rung at half this d0 (None for
-    the first rung), ``linearity_limit`` with the smallest rung; ``verdict``
-    is the gate's on ``linearity``.
+    ``linearity`` compares the profile with the rung below (half this d0 on
+    the default ladder; None for the first rung), ``linearity_reference``
+    with the gate's reference inflation min(d0/2, δ̄) and ``linearity_limit``
+    with the smallest rung; ``verdict`` is the gate's (on
+    ``linearity_reference``).
     """
 
     d0: float
@@ -48,6 +50,7 @@ class LadderRung:
     contacts_lost: float
     contacts_gained: float
     linearity: float | None
+    linearity_reference: float
     linearity_limit: float | None
     verdict: str
     fire_steps: int
@@ -98,14 +101,14 @@ class InflationLadder:
     def table(self) -> str:
         """The rungs as a text table."""
         head = (f"{'d0/δ̄':>9} {'d0/r_in':>9} {'P/P0':>8} {'Δz':>7} {'lost':>6} "
-                f"{'lin(d0/2)':>9} {'lin(lim)':>9}  verdict")
+                f"{'lin(below)':>10} {'lin(ref)':>9} {'lin(lim)':>9}  verdict")
         rows = [head]
         for r in self.rungs:
             lin = "" if r.linearity is None else f"{r.linearity:.3f}"
             lim = "" if r.linearity_limit is None else f"{r.linearity_limit:.3f}"
             rows.append(f"{r.d0_overlaps:9.4g} {r.d0_fraction:9.3g} {r.pressure_ratio:8.4g} "
-                        f"{r.coordination_change:7.3f} {r.contacts_lost:6.3f} {lin:>9} "
-                        f"{lim:>9}  {r.verdict}")
+                        f"{r.coordination_change:7.3f} {r.contacts_lost:6.3f} {lin:>10} "
+                        f"{r.linearity_reference:9.3f} {lim:>9}  {r.verdict}")
         big = self.largest_linear_overlaps
         rows.append("largest linear d0: " + ("none" if big is None else
                     f"{big:.4g} mean overlaps = {self.largest_linear_d0 / self.r_in:.3g} r_in"))
@@ -145,13 +148,21 @@ def inflation_ladder(compressed: CompressionResult, overlaps=DEFAULT_OVERLAPS, *
     d0s = [o * dbar for o in ov]
     if paper and not any(math.isclose(d, 0.1 * r_in) for d in d0s):
         d0s = sorted([*d0s, 0.1 * r_in])
-    results = []
-    for d0 in d0s:
+    # every rung's gate reference min(d0/2, δ̄) is inflated too (most are rungs already)
+    todo = sorted(set(d0s) | {reference_d0(d, dbar) for d in d0s})
+    todo = [d for i, d in enumerate(todo) if i == 0 or not math.isclose(d, todo[i - 1])]
+    done = {}
+    for d0 in todo:
         res = inflate_center(compressed, d0, deflate=False, linearity=False, progress=progress)
-        results.append(res)
+        done[d0] = res
         if echo is not None:
             echo(f"d0 = {d0 / dbar:.4g} mean overlaps: P after/before "
                  f"{res.pressure_after / res.pressure:.4g}")
+
+    def at(d):
+        return next(v for k, v in done.items() if math.isclose(k, d))
+
+    results = [at(d) for d in d0s]
     first = results[0]
     center = first.positions_before[first.inflated]
     lin = lambda a, b: linearity(  # noqa: E731
@@ -160,32 +171,28 @@ def inflation_ladder(compressed: CompressionResult, overlaps=DEFAULT_OVERLAPS, *
         r_out=first.r_out)
     rungs, largest, ok = [], None, True
     for i, res in enumerate(results):
-        below = lin(res, results[i - 1]) if i > 0 else None
+        below = lin(res, results[i - 1])[0] if i > 0 else None
         limit = lin(res, first)[0] if i > 0 else None
+        ref = lin(res, at(reference_d0(res.d0, dbar)))
         c = res.check
         chk = response_check(
             pressure_before=c.pressure_before, pressure_after=c.pressure_after,
             pairs_before=res.contacts_before.pairs, pairs_after=res.contacts_after.pairs,
             coordination_before=c.coordination_before,
-            coordination_after=c.coordination_after, friction=compressed.params.law.mu,
-            d0=res.d0, mean_overlap=dbar, r_in=r_in,
-            linearity=below if below is not None else (0.0, 0.0))
-        # the first rung has nothing below it: its linearity is the second rung's
-        verdict = chk.verdict if i > 0 else ("collapsed" if chk.verdict == "collapsed"
-                                             else "unchecked")
-        if i > 0:
-            ok = ok and verdict == "response" and limit <= LINEARITY_TOL
-            if ok:
-                largest = res.d0
-            if i == 1 and ok and rungs[0].verdict == "unchecked":
-                rungs[0] = dataclasses.replace(rungs[0], verdict="response")
+            coordination_after=c.coordination_after, rigidity_before=c.rigidity_before,
+            rigidity_after=c.rigidity_after, friction=compressed.params.law.mu,
+            d0=res.d0, mean_overlap=dbar, r_in=r_in, linearity=ref,
+            linearity_d0=reference_d0(res.d0, dbar))
+        ok = ok and chk.verdict == "response" and (limit is None or limit <= LINEARITY_TOL)
+        if ok:
+            largest = res.d0
         rungs.append(LadderRung(
             d0=res.d0, d0_overlaps=res.d0 / dbar, d0_fraction=res.d0 / r_in,
             pressure_ratio=chk.pressure_ratio, coordination_after=chk.coordination_after,
             coordination_change=chk.coordination_after - chk.coordination_before,
             contacts_lost=chk.contacts_lost, contacts_gained=chk.contacts_gained,
-            linearity=None if below is None else below[0], linearity_limit=limit,
-            verdict=verdict, fire_steps=res.fire_steps, md_steps=res.md_steps))
+            linearity=below, linearity_reference=chk.linearity, linearity_limit=limit,
+            verdict=chk.verdict, fire_steps=res.fire_steps, md_steps=res.md_steps))
     return InflationLadder(rungs=tuple(rungs), largest_linear_d0=largest, mean_overlap=dbar,
                            r_in=r_in, packing=compressed.stats())
 
@@ -220,7 +227,9 @@ def plot_ladder(ladder: InflationLadder, path) -> None:
              label="contacts lost")
     a.set_xlabel(r"$d_0/\bar\delta$")
     a.legend()
-    for attr, lab in (("linearity", r"vs $d_0/2$"), ("linearity_limit", "vs linear limit")):
+    for attr, lab in (("linearity", "vs the rung below"),
+                      ("linearity_reference", r"vs min($d_0/2$, $\bar\delta$) (gate)"),
+                      ("linearity_limit", "vs the smallest rung")):
         y = [getattr(r, attr) for r in ladder.rungs]
         sel = [i for i, v in enumerate(y) if v is not None]
         b.loglog(x[sel], [max(y[i], 1e-4) for i in sel], "o-", label=lab)

@@ -35,14 +35,21 @@ def find_rattlers(net: ContactNetwork, n: int, min_contacts: int) -> np.ndarray:
         rattler |= new
 
 
-def mean_coordination(net: ContactNetwork, rattlers: np.ndarray) -> float:
-    """Mean contact number z of the non-rattlers (contacts among them and with the wall)."""
+def mean_coordination(net: ContactNetwork, rattlers: np.ndarray, wall_weight: int = 1) -> float:
+    """Mean contact number z of the non-rattlers (contacts among them and with the wall).
+
+    ``wall_weight=2`` counts a wall contact twice: the constraint count
+    2(N_pairs + N_wall)/N, which a rigid packing keeps at or above the
+    isostatic 3 (frictional) or 4 (frictionless) even where many disks touch
+    the wall (a wall contact constrains its disk as fully as a contact with
+    an immobile disk, and is not shared).
+    """
     live = ~rattlers[net.pairs[:, 0]] & ~rattlers[net.pairs[:, 1]]
     n_live = int(np.count_nonzero(~rattlers))
     if n_live == 0:
         return 0.0
     wall = int(np.count_nonzero(~rattlers[net.wall_disks]))
-    return float((2 * int(np.count_nonzero(live)) + wall) / n_live)
+    return float((2 * int(np.count_nonzero(live)) + wall_weight * wall) / n_live)
 
 
 def mean_overlap(net: ContactNetwork) -> float:
@@ -83,6 +90,11 @@ class CompressionResult:
         return mean_coordination(self.contacts, self.rattlers)
 
     @property
+    def rigidity(self) -> float:
+        """Constraint count per non-rattler (wall contacts twice; see :func:`mean_coordination`)."""
+        return mean_coordination(self.contacts, self.rattlers, wall_weight=2)
+
+    @property
     def rattler_fraction(self) -> float:
         """Fraction of disks that are rattlers."""
         return float(np.mean(self.rattlers))
@@ -91,7 +103,8 @@ class CompressionResult:
         """The packing's recorded quantities (JSON-ready): φ, z, rattlers, P̃, δ̄."""
         return {"n": self.packing.n, "method": self.method.value,
                 "packing_fraction": self.packing.packing_fraction,
-                "coordination": self.coordination, "rattler_fraction": self.rattler_fraction,
+                "coordination": self.coordination, "rigidity": self.rigidity,
+                "rattler_fraction": self.rattler_fraction,
                 "pressure": self.pressure, "pressure_wall": self.pressure_wall,
                 "target_pressure": self.params.pressure, "mean_overlap": self.mean_overlap,
                 "mean_overlap_ratio": self.contacts.mean_overlap_ratio,

@@ -1,0 +1,195 @@
+"""From an inflation (DEM run, LAMMPS dumps or tracked particles) to the verdict, profile and κ̃.
+
+One path for every source: the jamming gate (the DEM's own
+:class:`~screenfem.dem.gate.ResponseCheck`, or one rebuilt from positions
+and radii when the data carry no forces), the angle-averaged profile, the
+fit — which does not report a model for a collapsed packing — and a figure.
+The inputs are duck-typed (the attributes of ``InflationResult`` /
+``InflationData``), so this module imports neither the DEM kernels nor numba.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ._atomic import atomic_write_text
+from .profiles import RadialProfile, profile_from_result
+
+__all__ = ["Analysis", "analyse", "gate_from_positions", "plot_analysis", "write_analysis"]
+
+
+@dataclass(frozen=True)
+class Analysis:
+    """Verdict, profile and fit of one inflation.
+
+    Attributes
+    ----------
+    profile : RadialProfile
+        Angle-averaged d_r/d0 in bins around the inflated grain.
+    fit : KappaFit
+        The κ̃ fit (model ``"collapsed"`` when the gate says so).
+    check : ResponseCheck or None
+        The jamming gate's diagnostics (None: not gated).
+    source : str
+        Where the data came from (run directory, dump pair, track file).
+    """
+
+    profile: RadialProfile = field(repr=False)
+    fit: object
+    check: object | None
+    source: str
+
+    @property
+    def verdict(self) -> str | None:
+        """The gate's verdict (None when ungated)."""
+        return None if self.check is None else self.check.verdict
+
+    def profile_dict(self) -> dict:
+        """The bins as strict JSON (empty bins: null)."""
+        p = self.profile
+
+        def col(a):
+            return [None if not np.isfinite(v) else float(v) for v in np.asarray(a, float)]
+
+        return {"source": self.source, "r_in": p.r_in, "r_out": p.r_out, "d0": p.d0,
+                "center": [float(v) for v in p.center], "edges": col(p.edges),
+                "r": col(p.r), "d": col(p.d), "d_err": col(p.d_err),
+                "counts": [int(c) for c in p.counts],
+                "units": "lengths in the data's units; d = <d_r>/d0"}
+
+    def fit_dict(self) -> dict:
+        """The fit and the gate, strict JSON."""
+        return {"source": self.source, "verdict": self.verdict, "fit": self.fit.to_dict(),
+                "check": None if self.check is None else self.check.to_dict()}
+
+
+def gate_from_positions(data, *, friction: float = 0.5):
+    """A :class:`~screenfem.dem.gate.ResponseCheck` from positions and radii alone.
+
+    For data that carry no forces (LAMMPS dumps, tracks): contacts from the
+    overlaps, the Hertz virial pressure of both states (its ratio does not
+    depend on k_n) and z of the non-rattlers. Linearity needs a second
+    inflation of the same packing, so the verdict is ``"collapsed"`` or
+    ``"unchecked"``.
+
+    Parameters
+    ----------
+    data
+        With ``positions_before``, ``positions_after`` (N, 2), ``radii``
+        (before), ``radii_after`` (optional), ``inflated``, ``r_in``, ``d0``,
+        ``r_out`` and ``center``.
+    friction
+        Friction coefficient of the grains (> 0 uses the frictional
+        isostatic z = 3, 0 the frictionless z = 4).
+    """
+    from .dem.gate import contact_state, response_check
+
+    rb = np.asarray(data.radii, dtype=float)
+    ra = np.asarray(getattr(data, "radii_after", None) if getattr(data, "radii_after", None)
+                    is not None else rb, dtype=float).copy()
+    k = int(data.inflated)
+    if ra[k] == rb[k]:
+        ra[k] = float(data.r_in) + float(data.d0)
+    c = np.asarray(data.center, dtype=float)
+    pb, p0, z0, q0 = contact_state(data.positions_before, rb, center=c, r_out=data.r_out,
+                               friction=friction)
+    pa, p1, z1, q1 = contact_state(data.positions_after, ra, center=c, r_out=data.r_out,
+                               friction=friction)
+    deltas = rb[pb[:, 0]] + rb[pb[:, 1]] - np.linalg.norm(
+        data.positions_before[pb[:, 0]] - data.positions_before[pb[:, 1]], axis=1)
+    dbar = float(deltas.mean()) if deltas.size else math.nan
+    return response_check(pressure_before=p0, pressure_after=p1, pairs_before=pb,
+                          pairs_after=pa, coordination_before=z0, coordination_after=z1,
+                          rigidity_before=q0, rigidity_after=q1,
+                          friction=friction, d0=float(data.d0), mean_overlap=dbar,
+                          r_in=float(data.r_in))
+
+
+def analyse(data, *, check=None, bins: int = 20, source: str = "", **fit_kwargs) -> Analysis:
+    """Profile and gated fit of one inflation.
+
+    Parameters
+    ----------
+    data
+        An ``InflationResult``, ``InflationData`` or anything with their
+        attributes.
+    check
+        The gate; default ``data.check`` if present (DEM), else rebuilt from
+        positions (:func:`gate_from_positions`).
+    bins
+        Radial bins on [r_in, r_out].
+    fit_kwargs
+        Passed to :func:`screenfem.fit_profile.fit_profile`.
+    """
+    from .fit_profile import fit_profile
+
+    if check is None:
+        check = getattr(data, "check", None)
+    if check is None:
+        check = gate_from_positions(data)
+    prof = profile_from_result(data, bins=bins)
+    fit = fit_profile(prof, gate=check, **fit_kwargs)
+    return Analysis(profile=prof, fit=fit, check=check, source=source)
+
+
+def plot_analysis(path, analysis: Analysis, *, title: str = "") -> None:
+    """DEM (or data) bins with error bars, the fitted Bessel profile, elasticity; PNG.
+
+    The verdict and the model are in the title; r in grain diameters of the
+    inflated grain (2 r_in) on a log axis.
+    """
+    from .analytic import radial_displacement
+    from .plotting import _pyplot
+
+    plt = _pyplot()
+    p, fit = analysis.profile, analysis.fit
+    scale = 2.0 * p.r_in
+    keep = p.counts >= 3
+    fig, ax = plt.subplots(figsize=(6.4, 4.4), constrained_layout=True)
+    ax.errorbar(p.r[keep] / scale, p.d[keep], yerr=p.d_err[keep], fmt="o", ms=4, capsize=2,
+                color="k", label="data (bin mean ± s.e.)")
+    rr = np.geomspace(p.r_in, p.r_out, 400)
+    el = radial_displacement(rr, r_in=p.r_in, r_out=p.r_out, lam=0.0, mu=0.0)
+    ax.plot(rr / scale, el, "--", color="tab:blue", label="elasticity")
+    kt = getattr(fit, "best_kappa_tilde", math.nan)
+    if math.isfinite(kt) and kt > 0:
+        import warnings
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            mu = (kt / p.r_out) ** 2 * (1 if getattr(fit.branch, "value", 1) > 0 else -1)
+            ax.plot(rr / scale, radial_displacement(rr, r_in=p.r_in, r_out=p.r_out, lam=0.0,
+                                                    mu=mu),
+                    "-", color="tab:red", label=rf"best fit $\tilde\kappa$ = {kt:.3g}")
+    ax.axhline(0, color="0.6", lw=0.8)
+    ax.set_xscale("log")
+    ax.set_xlabel(r"$r$ (diameters of the inflated grain)")
+    ax.set_ylabel(r"$\langle d_r\rangle/d_0$")
+    verdict = analysis.verdict or "not gated"
+    ax.set_title(f"{title}\nverdict: {verdict}; model: {fit.model}".strip(), fontsize=10)
+    ax.legend(fontsize=8)
+    from ._atomic import atomic_open
+
+    with atomic_open(path, "wb") as f:
+        fig.savefig(f, format="png", dpi=130)
+    plt.close(fig)
+
+
+def write_analysis(out_dir, analysis: Analysis, *, title: str = "") -> dict:
+    """Write ``profile.json``, ``fit.json`` and ``profile.png`` into ``out_dir`` (atomic).
+
+    Returns the paths written.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = {"profile": out / "profile.json", "fit": out / "fit.json",
+             "figure": out / "profile.png"}
+    atomic_write_text(paths["profile"], json.dumps(analysis.profile_dict(), indent=1))
+    atomic_write_text(paths["fit"], json.dumps(analysis.fit_dict(), indent=1))
+    plot_analysis(paths["figure"], analysis, title=title)
+    return {k: str(v) for k, v in paths.items()}
