@@ -1039,7 +1039,9 @@ def fit_kappa(
         alpha=alpha,
     )  # fmt: skip
     k_hat = g["k_hat"]
-    chosen = g["p_el"] < alpha and g["p_zero"] < alpha
+    # p = (1 + k)/(B + 1) from B replicates: "p <= alpha" has size floor(alpha (B+1))/(B+1),
+    # "p < alpha" only (alpha (B+1) - 1)/(B+1) -- half of alpha = 0.01 at B = 199
+    chosen = g["p_el"] <= alpha and g["p_zero"] <= alpha
     half = 0.5 * (g["hi68"] - g["lo68"])
     # goodness of fit of the best one-parameter fit (it nests elastic), errors as absolute:
     # "neither" when no member of the family fits

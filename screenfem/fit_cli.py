@@ -56,8 +56,9 @@ def _parser() -> argparse.ArgumentParser:
                    help="friction coefficient of the grains, for the gate's isostatic z "
                    "(default 0.5; 0: frictionless)")
     p.add_argument("--bins", type=int, default=20, help="radial bins on [r_in, r_out] (default 20)")
-    p.add_argument("--branch", choices=["anomalous", "screened"], default="anomalous",
-                   help="sign of mu of the one-parameter model (default anomalous)")
+    p.add_argument("--branch", choices=["both", "anomalous", "screened"], default="both",
+                   help="sign of mu of the one-parameter model (default both: each at alpha/2, "
+                   "the better one decides)")
     p.add_argument("--alpha", type=float, default=0.01, help="significance level (default 0.01)")
     p.add_argument("--kappa-tilde-max", type=float, default=40.0,
                    help="upper end of the kappa_tilde scan (default 40)")
@@ -98,14 +99,16 @@ def _run(args) -> dict:
     data, check, source = _data(args)
     if check is None:
         check = gate_from_positions(data, friction=args.friction)
-    kw = {"branch": Branch[args.branch.upper()], "alpha": args.alpha,
-          "kappa_tilde_max": args.kappa_tilde_max}
+    kw = {"alpha": args.alpha, "kappa_tilde_max": args.kappa_tilde_max}
+    if args.branch != "both":
+        kw["branch"] = Branch[args.branch.upper()]
     if args.noise is not None:
         kw["noise"] = args.noise
     an = analyse(data, check=check, bins=args.bins, source=source, **kw)
     if args.out is not None:
         write_analysis(args.out, an, title=f"screenfem fit: {source}")
     out = an.fit.to_dict()
+    out["fits"] = {f.branch.name.lower(): f.to_dict() for f in an.fits}
     out.update(
         verdict=an.verdict, check=None if check is None else check.to_dict(), source=source,
         d0=float(data.d0), inflated=int(data.inflated),

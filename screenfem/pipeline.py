@@ -20,7 +20,8 @@ import numpy as np
 from ._atomic import atomic_write_text
 from .profiles import RadialProfile, profile_from_result
 
-__all__ = ["Analysis", "analyse", "gate_from_positions", "plot_analysis", "write_analysis"]
+__all__ = ["Analysis", "analyse", "choose_branch", "gate_from_positions", "plot_analysis",
+           "write_analysis"]
 
 
 @dataclass(frozen=True)
@@ -32,7 +33,10 @@ class Analysis:
     profile : RadialProfile
         Angle-averaged d_r/d0 in bins around the inflated grain.
     fit : KappaFit
-        The κ̃ fit (model ``"collapsed"`` when the gate says so).
+        The chosen κ̃ fit (model ``"collapsed"`` when the gate says so).
+    fits : tuple of KappaFit
+        Every branch fitted (anomalous J1/Y1 and screened I1/K1), each at
+        α/2 so that the choice between them keeps the overall level α.
     check : ResponseCheck or None
         The jamming gate's diagnostics (None: not gated).
     source : str
@@ -43,6 +47,7 @@ class Analysis:
     fit: object
     check: object | None
     source: str
+    fits: tuple = field(default=(), repr=False)
 
     @property
     def verdict(self) -> str | None:
@@ -65,6 +70,7 @@ class Analysis:
     def fit_dict(self) -> dict:
         """The fit and the gate, strict JSON."""
         return {"source": self.source, "verdict": self.verdict, "fit": self.fit.to_dict(),
+                "fits": {f.branch.name.lower(): f.to_dict() for f in self.fits},
                 "check": None if self.check is None else self.check.to_dict()}
 
 
@@ -110,6 +116,24 @@ def gate_from_positions(data, *, friction: float = 0.5):
                           r_in=float(data.r_in))
 
 
+def choose_branch(fits):
+    """The fit that decides the model among one fit per branch.
+
+    A branch whose model is its own (``anomalous`` / ``screened``) beats
+    ``elastic`` and ``neither``; between two such, the smaller residual; with
+    none, ``elastic`` if any branch keeps elasticity, else ``neither``
+    (collapsed: the first).
+    """
+    own = [f for f in fits if f.model in ("anomalous", "screened")]
+    if own:
+        return min(own, key=lambda f: f.residual)
+    for model in ("elastic", "neither", "collapsed"):
+        for f in fits:
+            if f.model == model:
+                return f
+    return fits[0]
+
+
 def analyse(data, *, check=None, bins: int = 20, source: str = "", **fit_kwargs) -> Analysis:
     """Profile and gated fit of one inflation.
 
@@ -124,8 +148,12 @@ def analyse(data, *, check=None, bins: int = 20, source: str = "", **fit_kwargs)
     bins
         Radial bins on [r_in, r_out].
     fit_kwargs
-        Passed to :func:`screenfem.fit_profile.fit_profile`.
+        Passed to :func:`screenfem.fit_profile.fit_profile`. Without
+        ``branch`` both branches are fitted at ``alpha``/2 each and
+        :func:`choose_branch` picks the model (Bonferroni: the overall
+        false-"not elastic" rate stays at most ``alpha``).
     """
+    from .fit import ALPHA, N_BOOT, Branch
     from .fit_profile import fit_profile
 
     if check is None:
@@ -133,8 +161,16 @@ def analyse(data, *, check=None, bins: int = 20, source: str = "", **fit_kwargs)
     if check is None:
         check = gate_from_positions(data)
     prof = profile_from_result(data, bins=bins)
-    fit = fit_profile(prof, gate=check, **fit_kwargs)
-    return Analysis(profile=prof, fit=fit, check=check, source=source)
+    if "branch" in fit_kwargs:
+        fits = (fit_profile(prof, gate=check, **fit_kwargs),)
+    else:
+        alpha = fit_kwargs.pop("alpha", ALPHA) / 2.0
+        # bootstrap p-values come in steps of 1/(B + 1): B + 1 >= 2/alpha keeps the size alpha
+        fit_kwargs.setdefault("n_boot", max(N_BOOT, math.ceil(2.0 / alpha) - 1))
+        fits = tuple(fit_profile(prof, gate=check, branch=b, alpha=alpha, **fit_kwargs)
+                     for b in (Branch.ANOMALOUS, Branch.SCREENED))
+    return Analysis(profile=prof, fit=choose_branch(fits), check=check, source=source,
+                    fits=fits)
 
 
 def plot_analysis(path, analysis: Analysis, *, title: str = "") -> None:
@@ -156,16 +192,20 @@ def plot_analysis(path, analysis: Analysis, *, title: str = "") -> None:
     rr = np.geomspace(p.r_in, p.r_out, 400)
     el = radial_displacement(rr, r_in=p.r_in, r_out=p.r_out, lam=0.0, mu=0.0)
     ax.plot(rr / scale, el, "--", color="tab:blue", label="elasticity")
-    kt = getattr(fit, "best_kappa_tilde", math.nan)
-    if math.isfinite(kt) and kt > 0:
-        import warnings
+    import warnings
 
+    for f, color in zip(analysis.fits or (fit,), ("tab:red", "tab:green"), strict=False):
+        kt = getattr(f, "best_kappa_tilde", math.nan)
+        if not (math.isfinite(kt) and kt > 0):
+            continue
+        sign = 1 if getattr(f.branch, "value", 1) > 0 else -1
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            mu = (kt / p.r_out) ** 2 * (1 if getattr(fit.branch, "value", 1) > 0 else -1)
-            ax.plot(rr / scale, radial_displacement(rr, r_in=p.r_in, r_out=p.r_out, lam=0.0,
-                                                    mu=mu),
-                    "-", color="tab:red", label=rf"best fit $\tilde\kappa$ = {kt:.3g}")
+            d = radial_displacement(rr, r_in=p.r_in, r_out=p.r_out, lam=0.0,
+                                    mu=sign * (kt / p.r_out) ** 2)
+        name = "J1/Y1" if sign > 0 else "I1/K1"
+        ax.plot(rr / scale, d, "-", color=color,
+                label=rf"{name} best fit $\tilde\kappa$ = {kt:.3g} ({f.model})")
     ax.axhline(0, color="0.6", lw=0.8)
     ax.set_xscale("log")
     ax.set_xlabel(r"$r$ (diameters of the inflated grain)")

@@ -1,6 +1,7 @@
 """The ``screenfem dem`` command line (screenfem.dem.cli.main)."""
 
 import json
+import re
 
 import numpy as np
 import pytest
@@ -195,3 +196,45 @@ def test_impossible_run_is_a_clear_error(tmp_path, capsys, argv, match):
     argv = [str(tmp_path / "o") if a == "X" else a for a in argv]
     assert main(argv) == 1
     assert match in capsys.readouterr().err
+
+
+def test_fit_reads_tracked_positions(good_run, tmp_path, capsys):
+    # the run's states written as two tracking tables (x, y, radius, id): same profile bins
+    from screenfem.dem import load_run
+    from screenfem.fit_cli import main as fit_main
+
+    inf = load_run(good_run).inflation
+    for name, x, grow in (("before.csv", inf.positions_before, 0.0),
+                          ("after.csv", inf.positions_after, inf.d0)):
+        r = inf.radii.copy()
+        r[inf.inflated] += grow
+        rows = ["id,x,y,radius"] + [f"{i},{float(a)!r},{float(b)!r},{float(c)!r}"
+                                    for i, ((a, b), c) in enumerate(zip(x, r, strict=True))]
+        (tmp_path / name).write_text("\n".join(rows) + "\n")
+    assert fit_main(["--tracks", str(tmp_path / "before.csv"), str(tmp_path / "after.csv"),
+                     "--center", *(repr(float(v)) for v in inf.center),
+                     "--wall-radius", repr(float(inf.r_out)),
+                     "--json", "--out", str(tmp_path / "fit")]) == 0
+    got = json.loads(capsys.readouterr().out)
+    assert got["inflated"] == inf.inflated and got["d0"] == pytest.approx(inf.d0, rel=1e-12)
+    assert got["verdict"] == "unchecked"  # positions only: no linearity
+    prof = json.loads((tmp_path / "fit" / "profile.json").read_text())
+    ref = json.loads((good_run / "profile.json").read_text())
+    # the run excludes its rattlers, tracks know none: the bins agree where no rattler sits
+    same = [i for i, (a, b) in enumerate(zip(prof["counts"], ref["counts"], strict=True))
+            if a == b and a > 0]
+    assert len(same) >= 10
+    assert [prof["d"][i] for i in same] == pytest.approx([ref["d"][i] for i in same], rel=1e-9)
+
+
+def test_export_lammps_command(good_run, tmp_path, capsys):
+    out = tmp_path / "deck"
+    assert main(["export-lammps", str(good_run), "--out", str(out)]) == 0
+    paths = json.loads(capsys.readouterr().out)
+    deck = (out / "in.inflate").read_text()
+    assert re.search(r"^pair_style\s+granular", deck, re.M)
+    assert "hertz" in deck and "mindlin" in deck
+    assert any(p.endswith("packing.data") for p in paths.values())
+    # the inflation is the run's protocol default: one mean overlap
+    summary = json.loads((good_run / "summary.json").read_text())
+    assert f"d0 = {summary['d0']!r}" in deck

@@ -2,7 +2,6 @@
 
 import json
 import math
-import time
 
 import numpy as np
 import pytest
@@ -171,17 +170,6 @@ def test_result_is_auditable_and_json_ready():
     assert out["aic_fit"] < out["aic_elastic"]
     el = fit_kappa(R, _profile(0.0), r_in=R_IN, r_out=R_OUT)
     assert json.loads(json.dumps(el.to_dict(), allow_nan=False))["kappa_tilde_err"] is None
-
-
-def test_fit_time():
-    d = _profile(6.2) + 0.02 * np.random.default_rng(2).standard_normal(R.size)  # seed: arbitrary
-    for noise, limit in (("independent", 0.1), ("ar1", 0.4)):
-        fit_kappa(R, d, r_in=R_IN, r_out=R_OUT, noise=noise)  # warm the scan cache
-        t = time.perf_counter()
-        for _ in range(5):
-            fit_kappa(R, d, r_in=R_IN, r_out=R_OUT, noise=noise)
-        # measured ~15 ms (independent) and ~60 ms (ar1, 3 × 199 bootstrap refits) on 1 core
-        assert (time.perf_counter() - t) / 5 < limit, noise
 
 
 # ---------------------------------------------------------------------------

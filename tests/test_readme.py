@@ -22,4 +22,7 @@ def test_readme_dem_example_runs():
     ns = {}
     exec(compile(code, "README.md", "exec"), ns)
     assert abs(ns["compressed"].pressure / 2e-6 - 1) < 0.02
-    assert ns["prof"].d[0] > 0  # the grains next to the inflated one move outwards
+    assert ns["res"].check.verdict == "response"  # the default inflation is linear
+    prof = ns["analysis"].profile
+    assert prof.d[0] > 0  # the grains next to the inflated one move outwards
+    assert ns["analysis"].fit.verdict == "response"

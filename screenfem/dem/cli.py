@@ -285,13 +285,15 @@ def _export(args) -> int:
     from screenfem.dem.io import load_compression
     from screenfem.dem.lammps_export import export_lammps
 
+    from screenfem.dem.inflation import central_disk, resolve_d0
+
     compressed = load_compression(_packing_path(args.packing))
-    kw = {}
-    if args.d0_overlaps is not None:
-        kw["d0"] = args.d0_overlaps * compressed.mean_overlap
-    elif args.d0_fraction is not None:
-        kw["d0_fraction"] = args.d0_fraction
-    deck = export_lammps(compressed, args.out, **kw)
+    r_in = float(compressed.packing.radii[central_disk(compressed)])
+    if args.d0_fraction is not None:
+        d0 = resolve_d0(compressed, r_in, args.d0_fraction * r_in)
+    else:  # mean overlaps: given, or the packing's protocol default
+        d0 = resolve_d0(compressed, r_in, overlaps=args.d0_overlaps)
+    deck = export_lammps(compressed, args.out, d0=d0)
     print(json.dumps({k: str(v) for k, v in dataclasses_asdict(deck).items()}))
     return 0
 
