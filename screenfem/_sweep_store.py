@@ -31,7 +31,7 @@ __all__ = ["INDEX", "SWEPT", "TASKS", "VOLATILE", "figures", "groups", "load_res
 TASKS = "tasks"
 INDEX = "index.csv"
 #: The ``[dem]`` keys a ``[sweep]`` grid varies.
-SWEPT = ("pressure", "seed", "n")
+SWEPT = ("pressure", "seed", "n", "method", "d0_overlaps", "d0_fraction")
 #: Record fields that differ between two runs of the same task (timing, placement).
 VOLATILE = ("wall_time", "compression_wall_time", "worker")
 
@@ -47,15 +47,27 @@ COLUMNS = {
 
 
 def task_name(point: dict) -> str:
-    """File stem of a grid point, e.g. ``p2e-07_seed3_n4000`` (P̃ as its shortest repr)."""
-    return f"p{float(point['pressure'])!r}_seed{int(point['seed'])}_n{int(point['n'])}"
+    """File stem of a grid point, e.g. ``p2e-07_seed3_n4000`` (P̃ as its shortest repr).
+
+    Swept preparation and inflation add ``_m<method>``, ``_ov<d0/δ̄>`` or ``_f<d0/r_in>``.
+    """
+    name = f"p{float(point['pressure'])!r}_seed{int(point['seed'])}_n{int(point['n'])}"
+    if "method" in point:
+        name += f"_m{getattr(point['method'], 'value', point['method'])}"
+    if "d0_overlaps" in point:
+        name += f"_ov{float(point['d0_overlaps'])!r}"
+    if "d0_fraction" in point:
+        name += f"_f{float(point['d0_fraction'])!r}"
+    return name
 
 
 def protocol_hash(scene) -> str:
     """Hash of what a task computes besides its grid point: ``[dem]`` (unswept), ``[fit]``, geometry."""
     import dataclasses
 
-    dem = {k: v for k, v in dataclasses.asdict(scene.dem).items() if k not in SWEPT}
+    # only the keys this grid varies leave the hash: an unswept method or d0 is protocol
+    swept = scene.sweep.axes() if scene.sweep is not None else ()
+    dem = {k: v for k, v in dataclasses.asdict(scene.dem).items() if k not in swept}
     key = dict(dem=dem, fit=dataclasses.asdict(scene.fit), geometry=scene.data.get("geometry"))
     return hashlib.sha256(json.dumps(key, sort_keys=True, default=str).encode()).hexdigest()[:16]
 

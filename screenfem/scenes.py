@@ -504,22 +504,46 @@ def _output(t: _Table) -> Output:
 
 @dataclass(frozen=True)
 class Sweep:
-    """``[sweep]``: the grid pressure × seed × n of DEM + fit tasks."""
+    """``[sweep]``: the grid of DEM + fit tasks.
+
+    pressure × seed × n always; optionally × method (preparation) × d0 (as
+    ``d0_overlaps``, multiples of the mean overlap, or ``d0_fraction`` of
+    r_in): an empty tuple is an axis not swept.
+    """
 
     pressure: tuple
     seed: tuple
     n: tuple
+    method: tuple = ()
+    d0_overlaps: tuple = ()
+    d0_fraction: tuple = ()
+
+    def axes(self) -> tuple:
+        """Names of the swept ``[dem]`` keys."""
+        extra = tuple(k for k in ("method", "d0_overlaps", "d0_fraction") if getattr(self, k))
+        return ("pressure", "seed", "n", *extra)
 
     def tasks(self):
         """Grid points as dicts of the swept ``[dem]`` keys, in a fixed order."""
-        return [dict(pressure=p, seed=s, n=n) for p in self.pressure for s in self.seed
-                for n in self.n]
+        import itertools
+
+        axes = self.axes()
+        return [dict(zip(axes, v, strict=True))
+                for v in itertools.product(*(getattr(self, a) for a in axes))]
 
 
 def _sweep(t: _Table, dem: Dem) -> Sweep:
     s = Sweep(pressure=t.get("pressure", _listof(_pressure), (dem.pressure,)),
               seed=t.get("seed", _listof(_natural), (dem.seed,)),
-              n=t.get("n", _listof(_count), (dem.n,)))
+              n=t.get("n", _listof(_count), (dem.n,)),
+              method=t.get("method", _listof(_enum(CompressionKind)), ()),
+              d0_overlaps=t.get("d0_overlaps", _listof(_positive), ()),
+              d0_fraction=t.get("d0_fraction", _listof(_fraction), ()))
+    if s.d0_overlaps and s.d0_fraction:
+        raise SceneError(f"{t.key('d0_overlaps')}: sweep d0_overlaps or d0_fraction, not both")
+    if s.d0_fraction and dem.d0_overlaps is not None:
+        raise SceneError(f"{t.key('d0_fraction')}: [dem] sets d0_overlaps, which would win; "
+                         "remove it to sweep d0_fraction")
     t.done()
     return s
 

@@ -44,7 +44,8 @@ RETRIES = 3
 _FIT_FIELDS = ("kappa_tilde", "kappa_tilde_err", "best_kappa_tilde", "best_kappa_tilde_err",
                "model", "p_value")
 _TASK_FIELDS = ("pressure", "pressure_wall", "pressure_after", "packing_fraction_jammed", "r_in",
-                "r_out", "d0", "fire_steps", "compression_wall_time", "rattlers", "residual_rms")
+                "r_out", "d0", "fire_steps", "compression_wall_time", "rattlers", "residual_rms",
+                "method", "verdict", "check", "mean_overlap", "coordination", "rattler_fraction")
 
 
 def _quiet(*_args) -> None:
@@ -91,7 +92,9 @@ def run_task(scene: Scene, point: dict) -> dict:
 
     t0 = time.perf_counter()
     rec = dict(name=task_name(point), pressure_target=float(point["pressure"]),
-               seed=int(point["seed"]), n=int(point["n"]), status="ok", error=None)
+               seed=int(point["seed"]), n=int(point["n"]), status="ok", error=None,
+               **{k: getattr(v, "value", v) for k, v in point.items()
+                  if k in ("d0_overlaps", "d0_fraction")})
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:

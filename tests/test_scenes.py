@@ -254,3 +254,44 @@ def test_cli_run_help_and_errors(tmp_path, capsys):
     assert main([str(tmp_path / "missing.toml")]) == 1
     assert capsys.readouterr().err.startswith("screenfem run: error:")
     assert main([]) == 2
+
+
+# --------------------------------------------------------------------------
+# sweeps over preparation and inflation
+# --------------------------------------------------------------------------
+def _sweep_scene(sweep: dict, dem: dict | None = None):
+    return scene_from_dict({"scene": {"name": "s"}, "dem": {"n": 100, **(dem or {})},
+                            "sweep": {"pressure": [2e-6], "seed": [1, 2], **sweep},
+                            "fit": {"kappa": True}})
+
+
+def test_sweep_grids_over_method_and_d0():
+    from screenfem._sweep_store import task_name
+
+    s = _sweep_scene({"method": ["frictionless", "hertz-scaling"], "d0_overlaps": [1, 4]})
+    tasks = s.sweep.tasks()
+    assert len(tasks) == 2 * 2 * 2
+    assert s.sweep.axes() == ("pressure", "seed", "n", "method", "d0_overlaps")
+    assert {t["method"].value for t in tasks} == {"frictionless", "hertz-scaling"}
+    names = [task_name(t) for t in tasks]
+    assert len(set(names)) == len(names)
+    assert "p2e-06_seed1_n100_mfrictionless_ov4.0" in names
+    f = _sweep_scene({"d0_fraction": [0.001, 0.1]})
+    assert [t["d0_fraction"] for t in f.sweep.tasks()] == [0.001, 0.1, 0.001, 0.1]
+    with pytest.raises(SceneError, match="not both"):
+        _sweep_scene({"d0_fraction": [0.1], "d0_overlaps": [1]})
+    with pytest.raises(SceneError, match="method"):
+        _sweep_scene({"method": ["frictionles"]})
+
+
+def test_protocol_hash_keeps_what_the_grid_does_not_vary():
+    from screenfem._sweep_store import protocol_hash
+
+    a = _sweep_scene({}, {"method": "frictionless"})
+    b = _sweep_scene({}, {"method": "hertz-scaling"})
+    assert protocol_hash(a) != protocol_hash(b)  # an unswept method is part of the protocol
+    c = _sweep_scene({"method": ["frictionless", "hertz-scaling"]}, {"method": "paper"})
+    d = _sweep_scene({"method": ["frictionless", "hertz-scaling"]}, {"method": "frictionless"})
+    assert protocol_hash(c) == protocol_hash(d)  # a swept one is the grid point's
+    assert protocol_hash(_sweep_scene({}, {"d0_overlaps": 2})) != protocol_hash(
+        _sweep_scene({}, {"d0_overlaps": 3}))
