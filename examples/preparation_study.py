@@ -68,7 +68,8 @@ def _summary(rows) -> str:
     for m, p in keys:
         sel = [r for r in rows if r["method"] == m and r["target"] == p]
         big = [r["largest_linear_overlaps"] or 0.0 for r in sel]
-        def ms(k):
+
+        def ms(k, sel=sel):
             v = np.array([r[k] for r in sel], dtype=float)
             return f"{v.mean():.4g} ± {v.std(ddof=1) if v.size > 1 else 0:.2g}"
         out.append(f"| {m} | {p:.3g} | {len(sel)} | {ms('packing_fraction')} | "

@@ -187,7 +187,7 @@ def test_ladder_command(good_run, tmp_path, capsys):
     assert "largest linear d0" in capsys.readouterr().out
 
 
-@pytest.mark.parametrize("argv, match", [
+@pytest.mark.parametrize(("argv", "match"), [
     (["run", "--out", "X", "--n", "10", "--quiet"], "n=10 is too small"),
     (["run", "--out", "X", "--n", "300", "--pressure", "2e-6", "--d0-overlaps", "1e5",
       "--quiet"], "free space"),

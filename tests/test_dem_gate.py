@@ -42,7 +42,8 @@ def loose():
 def _check(**kw):
     base = dict(pressure_before=1.0, pressure_after=1.1, pairs_before=[[0, 1], [1, 2], [2, 3]],
                 pairs_after=[[0, 1], [1, 2], [3, 4]], coordination_before=3.9,
-                coordination_after=3.8, rigidity_before=4.0, rigidity_after=3.9, friction=0.5, d0=2.0, mean_overlap=1.0, r_in=10.0,
+                coordination_after=3.8, rigidity_before=4.0, rigidity_after=3.9, friction=0.5,
+                d0=2.0, mean_overlap=1.0, r_in=10.0,
                 linearity=(0.05, 0.2), linearity_d0=1.0)
     base.update(kw)
     return response_check(**base)
@@ -100,7 +101,8 @@ def test_contact_state_matches_the_dem_network(dense):
     assert p == pytest.approx(dense.pressure, rel=1e-9)
     assert z == pytest.approx(dense.coordination, rel=1e-12)
     assert q == pytest.approx(dense.rigidity, rel=1e-12)
-    assert q - z == pytest.approx(np.sum(~dense.rattlers[dense.contacts.wall_disks]) / np.sum(~dense.rattlers),
+    live = ~dense.rattlers
+    assert q - z == pytest.approx(np.sum(live[dense.contacts.wall_disks]) / np.sum(live),
                                   rel=1e-12)
 
 

@@ -102,8 +102,8 @@ def _check_from_dict(d: dict | None) -> ResponseCheck | None:
     kw = {k: v for k, v in d.items() if k in names}
     kw["reasons"] = tuple(kw["reasons"])
     for k in ("pressure_before", "pressure_after", "pressure_ratio", "coordination_before",
-              "coordination_after", "rigidity_before", "rigidity_after", "coordination_min", "contacts_lost", "contacts_gained",
-              "d0", "d0_overlaps", "d0_fraction"):
+              "coordination_after", "rigidity_before", "rigidity_after", "coordination_min",
+              "contacts_lost", "contacts_gained", "d0", "d0_overlaps", "d0_fraction"):
         if kw[k] is None:  # strict JSON wrote a non-finite number as null
             kw[k] = math.nan
     return ResponseCheck(**kw)
