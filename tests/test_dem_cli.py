@@ -238,3 +238,22 @@ def test_export_lammps_command(good_run, tmp_path, capsys):
     # the inflation is the run's protocol default: one mean overlap
     summary = json.loads((good_run / "summary.json").read_text())
     assert f"d0 = {summary['d0']!r}" in deck
+
+
+def test_resume_checks_the_runs_identity(good_run, tmp_path, capsys):
+    # a finished run: another seed or size on --resume is an error naming both values
+    argv = ["run", "--n", "300", "--pressure", "2e-6", "--quiet", "--out", str(good_run),
+            "--resume"]
+    assert main([*argv, "--seed", "7"]) == 1
+    assert "--seed 1, not --seed 7" in capsys.readouterr().err
+    argv[2] = "500"
+    assert main([*argv, "--seed", "1"]) == 1
+    assert "--n 300, not --n 500" in capsys.readouterr().err
+    # a checkpoint mid-compression: the seed is checked there too
+    from screenfem.dem import ProtocolParams, compress, random_packing
+
+    ckpt = tmp_path / "c.ckpt"
+    compress(random_packing(80, seed=3), ProtocolParams(pressure=2e-6), checkpoint=ckpt)
+    with pytest.raises(ValueError, match="belongs to seed 3, not seed 4"):
+        compress(random_packing(80, seed=4), ProtocolParams(pressure=2e-6), checkpoint=ckpt,
+                 resume=True)

@@ -180,6 +180,11 @@ def _run(args) -> int:
     t0 = time.monotonic()
     if args.resume and os.path.exists(done_c):
         compressed = load_compression(done_c)
+        for name, have, want in (("seed", compressed.packing.seed, args.seed),
+                                 ("n", compressed.packing.n, args.n)):
+            if have != want:
+                raise ValueError(f"{done_c} was made with --{name} {have}, not --{name} {want}; "
+                                 "pass the same value or another --out")
         if dataclasses.replace(compressed.params, numerics=params.numerics) != \
                 dataclasses.replace(params.resolved(float(compressed.packing.radii.min())),
                                     numerics=params.numerics):

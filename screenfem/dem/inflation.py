@@ -148,10 +148,10 @@ def inflate_center(compressed: CompressionResult, d0: float | None = None, *,
     d_ref = reference_d0(d0, compressed.mean_overlap)
     before = system.positions
     net0 = system.contacts()
-    st = _load(checkpoint, resume, system, params, "inflate") or {
+    st = _load(checkpoint, resume, system, params, "inflate", packing.seed) or {
         "kind": "inflate", "stage": "ref" if linearity else "inflate", "fire_steps": 0,
         "p": None, "after": None}
-    drv = _Driver(system, params, st, checkpoint, checkpoint_every, progress)
+    drv = _Driver(system, params, st, checkpoint, checkpoint_every, progress, packing.seed)
     law = params.law
 
     def ramp(stage: str, r_from: float, r_to: float) -> None:

@@ -217,8 +217,10 @@ class _Driver:
     """Checkpointing, progress and the FIRE calls shared by the protocol stages."""
 
     def __init__(self, system: DiskSystem, params: ProtocolParams, st: dict,
-                 checkpoint: str | os.PathLike | None, every: float, progress: Progress):
+                 checkpoint: str | os.PathLike | None, every: float, progress: Progress,
+                 seed: int | None = None):
         self.system = system
+        self.seed = seed
         self.params = params
         self.st = st
         self.path = checkpoint
@@ -230,7 +232,7 @@ class _Driver:
         if self.path is not None:
             save_checkpoint(self.path, self.system.state_arrays(),
                             {"protocol": self.st, "params": params_to_dict(self.params),
-                             "n": self.system.n})
+                             "n": self.system.n, "seed": self.seed})
             self._last = time.monotonic()
 
     def maybe_save(self) -> None:
@@ -275,11 +277,17 @@ class _Driver:
         return res
 
 
-def _read_checkpoint(checkpoint, resume: bool, params: ProtocolParams, n: int, kind: str):
+def _read_checkpoint(checkpoint, resume: bool, params: ProtocolParams, n: int, kind: str,
+                     seed: int | None = None):
     """(arrays, protocol state) of a checkpoint to continue, or None."""
     if checkpoint is None or not resume or not os.path.exists(checkpoint):
         return None
     arrays, meta = load_checkpoint(checkpoint)
+    if meta.get("seed") != seed:
+        raise ValueError(f"checkpoint {checkpoint} belongs to seed {meta.get('seed')}, not "
+                         f"seed {seed}; delete it or pass the same seed")
+    if meta["n"] != n:
+        raise ValueError(f"checkpoint {checkpoint} holds n={meta['n']} disks, not n={n}")
     if meta["params"] != params_to_dict(params) or meta["n"] != n:
         raise ValueError(f"checkpoint {checkpoint} was written with other parameters; "
                          f"delete it or pass the same parameters")
@@ -289,8 +297,9 @@ def _read_checkpoint(checkpoint, resume: bool, params: ProtocolParams, n: int, k
     return arrays, meta["protocol"]
 
 
-def _load(checkpoint, resume: bool, system: DiskSystem, params: ProtocolParams, kind: str):
-    got = _read_checkpoint(checkpoint, resume, params, system.n, kind)
+def _load(checkpoint, resume: bool, system: DiskSystem, params: ProtocolParams, kind: str,
+          seed: int | None = None):
+    got = _read_checkpoint(checkpoint, resume, params, system.n, kind, seed)
     if got is None:
         return None
     system.load_state_arrays(got[0])
@@ -331,7 +340,7 @@ def compress(packing: Packing, params: ProtocolParams = ProtocolParams(), *,
     params = params.resolved(float(packing.radii.min()))
     _check_size(packing)
     progress = Progress() if progress is None else progress
-    got = _read_checkpoint(checkpoint, resume, params, packing.n, "compress")
+    got = _read_checkpoint(checkpoint, resume, params, packing.n, "compress", packing.seed)
     st = got[1] if got is not None else {
         "kind": "compress", "stage": "paper" if params.method is CompressionMethod.PAPER
         else "grow", "scale": 1.0, "g": params.growth, "iter": 0, "fire_steps": 0,
@@ -339,7 +348,7 @@ def compress(packing: Packing, params: ProtocolParams = ProtocolParams(), *,
     system = system_from(packing, params, _stage_law(params, st))
     if got is not None:
         system.load_state_arrays(got[0])
-    drv = _Driver(system, params, st, checkpoint, checkpoint_every, progress)
+    drv = _Driver(system, params, st, checkpoint, checkpoint_every, progress, packing.seed)
     target = params.pressure
     tol = params.pressure_tol
     res = None
