@@ -50,10 +50,18 @@ class Factorization:
     shape: tuple
     _solve: object = field(repr=False)
     memory_bytes: int = 0
+    _discard: object = field(default=None, repr=False)
 
     def solve(self, b: np.ndarray) -> np.ndarray:
         """K⁻¹ b for b of shape (n,) or (n, k)."""
         return self._solve(np.asarray(b, dtype=float))
+
+    def discard(self) -> None:
+        """Mark this factorisation as failed (e.g. its solves missed the residual
+        check): its PARDISO handle and symbolic analysis are never reused, their
+        memory is freed when the factorisation is collected."""
+        if self._discard is not None:
+            self._discard()
 
 
 #: PARDISO's symbolic analyses (ordering, elimination tree) kept for reuse, keyed
@@ -94,7 +102,7 @@ class _Analysed:
             self.free()
 
     def fits(self, owner, A, mtype) -> bool:
-        return (not self.busy and self.owner() is owner and self.shape == A.shape
+        return (not self.busy and not _is_bad(self.solver) and self.owner() is owner and self.shape == A.shape
                 and self.nnz == A.nnz and self.solver.mtype == mtype)
 
     def release_factors(self):
@@ -112,9 +120,27 @@ class _Analysed:
         _retire(self.solver)
 
 
+def _is_bad(solver) -> bool:
+    return getattr(solver, "_screenfem_bad", False)
+
+
+def _mark_bad(solver, entry=None):
+    """Never reuse ``solver`` (nor ``entry``, its analysis): a handle that held a
+    failed factorisation and was reused as a spare crashed MKL (segfault in 11 of
+    11 runs of λ = 1e8 then 1e300, measured) or poisoned the next solve."""
+    solver._screenfem_bad = True
+    if entry is not None:
+        with _LOCK:
+            if _ANALYSES.get("last") is entry:
+                del _ANALYSES["last"]
+
+
 def _retire(solver):
     """A handle no factorisation uses any more: kept as a spare (factors released)
-    if it is small and the pool has room, else all its memory freed."""
+    if it is small, sound and the pool has room, else all its memory freed."""
+    if _is_bad(solver):
+        solver.free_memory(everything=True)
+        return
     keep = solver.get_iparm(16) <= _SPARE_MAX_KIB  # permanent memory of its analysis
     solver.free_memory(everything=not keep)
     if keep:
@@ -172,10 +198,21 @@ def _pardiso(K, symmetric: bool, upper: bool, owner=None):
                 entry, entry.busy = last, True
     if entry is not None:
         solver = entry.solver
-        _call(solver, A, 22)  # numerical factorisation on the kept analysis
+        try:
+            _call(solver, A, 22)  # numerical factorisation on the kept analysis
+        except BaseException:
+            _mark_bad(solver, entry)
+            entry._A, entry.busy = None, False
+            entry.free()
+            raise
     else:
         solver = _new_solver(mtype, symmetric)
-        _call(solver, A, 12)
+        try:
+            _call(solver, A, 12)
+        except BaseException:
+            _mark_bad(solver)
+            _retire(solver)
+            raise
         if owner is not None:
             entry = _Analysed(solver, owner, A.shape, A.nnz)
             entry.busy = True
@@ -192,10 +229,13 @@ def _pardiso(K, symmetric: bool, upper: bool, owner=None):
         # A's arrays first to check that it is the factorised matrix (0.4 s at 2e7 nnz)
         return _call(solver, A, 33, np.asfortranarray(b))
 
+    def discard():
+        _mark_bad(solver, entry)
+
     if entry is not None:
         entry._A = A
-        return solve, 1024 * int(kib), (entry.release_factors,)
-    return solve, 1024 * int(kib), (_retire, solver)
+        return solve, 1024 * int(kib), (entry.release_factors,), discard
+    return solve, 1024 * int(kib), (_retire, solver), discard
 
 
 def _superlu(K, symmetric: bool, upper: bool):
@@ -203,7 +243,7 @@ def _superlu(K, symmetric: bool, upper: bool):
         K = (K + sp.triu(K, k=1).T).tocsc()
     lu = spla.splu(sp.csc_matrix(K), permc_spec="COLAMD")
     nbytes = (lu.L.nnz + lu.U.nnz) * 12  # float64 value + int32 index per entry
-    return lu.solve, nbytes, None
+    return lu.solve, nbytes, None, None
 
 
 def _is_symmetric(K) -> bool:
@@ -237,10 +277,10 @@ def factorize(K, *, backend: str | None = None, symmetric: bool | None = None,
     elif symmetric is None:
         symmetric = _is_symmetric(K)
     if name == "pardiso":
-        solve, nbytes, release = _pardiso(K, bool(symmetric), upper, pattern_owner)
+        solve, nbytes, release, discard = _pardiso(K, bool(symmetric), upper, pattern_owner)
     else:
-        solve, nbytes, release = _superlu(K, bool(symmetric), upper)
-    fac = Factorization(name, K.shape, solve, nbytes)
+        solve, nbytes, release, discard = _superlu(K, bool(symmetric), upper)
+    fac = Factorization(name, K.shape, solve, nbytes, discard)
     if release is not None:
         weakref.finalize(fac, *release)
     return fac

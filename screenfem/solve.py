@@ -52,6 +52,26 @@ WARN_SPACING_FRACTION = 1e-2
 #: Above this λ (ν > 0.98) the displacement–pressure (Taylor–Hood) form is used:
 #: the displacement-only form locks (its error constant grows with λ).
 MIXED_LAMBDA = 100.0
+#: Largest λ solved (ν = 1 − 5e-9). The mixed form is exact in λ, but its
+#: constant-pressure mode has eigenvalue ~ −|Ω|/λ (with Dirichlet data on the
+#: whole boundary, ∫∇·v = 0 for every test field: only −C/λ fixes the mean
+#: pressure, which is λ∇·d ≠ 0 for an inflation), so the linear algebra adds a
+#: relative error ~1e-16·λ. Measured (ring r_in = 0.1, μ = 10, L2 error against
+#: the closed form): P4, h = 0.1: 1.4818e-6 at λ = 1e4, 1.529e-6 at 1e8, residual
+#: check failed (4.7e-5) at 1e9; P2, h = 0.2 and 0.05: the check failed at 1e9;
+#: P6, h = 0.2: 1.038e-7, 1.049e-7 at 1e8, 1.95e-7 at 1e9, failed at 1e10.
+MAX_LAMBDA = 1e8
+
+
+def _check_lambda(lam) -> float:
+    lam = check_finite("lam", lam)
+    if lam <= -1.0:
+        raise ValueError(f"lam must be > -1 (the operator loses ellipticity), got {lam!r}")
+    if lam > MAX_LAMBDA:
+        raise ValueError(f"lam must lie in (-1, {MAX_LAMBDA:g}]: above {MAX_LAMBDA:g} the "
+                         f"rounding of the mixed form (~1e-16·lam) exceeds 1e-8 relative; "
+                         f"got {lam!r}")
+    return lam
 
 
 @functools.lru_cache(maxsize=4)
@@ -156,7 +176,9 @@ def _condensed_system(condensation, lam, mass_local, F):
 
 def _general_system(geometry, spec, degree, ops, lam, mu, mu_field, mu_odd, mixed, F) -> _System:
     """The odd (non-symmetric) and mixed forms, through scipy's sparse algebra."""
-    K = ops.stiffness(lam, 0.0 if mu_field is not None else mu)
+    # the mixed form takes A − μM alone: A + λB − λB would keep only ~eps·λ of A
+    # (relative residual 7e-2 at λ = 1e12, garbage at 1e300, measured)
+    K = ops.stiffness(0.0 if mixed else lam, 0.0 if mu_field is not None else mu)
     if mu_field is not None:
         K = (K - ops.weighted_mass(mu_field)).tocsr()
     if mu_odd:
@@ -169,7 +191,7 @@ def _general_system(geometry, spec, degree, ops, lam, mu, mu_field, mu_odd, mixe
                              f"(P1 locks; the mixed Taylor–Hood form needs P2/P1), got {degree}")
         mops = _mixed_operators(geometry, spec, degree)
         np_ = mops.C.shape[0]
-        K = sp.bmat([[K - lam * ops.B, mops.G.T], [mops.G, -mops.C / lam]], format="csr")
+        K = sp.bmat([[K, mops.G.T], [mops.G, -mops.C / lam]], format="csr")
         M = sp.block_diag([ops.M, sp.csr_matrix((np_, np_))], format="csr")
         F = np.concatenate([F, np.zeros(np_)])
     fixed = dirichlet_dofs(ops.basis)
@@ -401,7 +423,11 @@ def solve(
     ----------
     geometry : Annulus or another meshable geometry
     lam : float
-        λ > −1 (dimensionless).
+        λ in (−1, 1e8] (dimensionless; ``MAX_LAMBDA``). Above ``MIXED_LAMBDA``
+        (100) the locking-free displacement–pressure form is used; its rounding
+        error grows like 1e-16·λ (1e-8 relative at the bound, measured), so
+        larger λ (ν closer to 1 than 5e-9) raises ValueError: use λ = 1e8 as
+        the incompressible limit.
     mu : float or callable
         Screening parameter μ (1/length²); > 0 anomalous, < 0 screened. A
         callable μ(x) maps points (2, ...) to values (...): position-dependent screening.
@@ -415,6 +441,7 @@ def solve(
         ``h``; chosen from ``tol`` otherwise.
     h : float, optional
         Element size away from the inner ring (length); graded towards it.
+        Give exactly one of ``h`` and ``tol``.
     tol : float, optional
         Requested relative L2 error, in (0, 0.1). Instead of ``h``: degree and h
         are chosen from the scene (wavelength 2π/κ, boundary layer 1/κ for μ < 0)
@@ -445,9 +472,12 @@ def solve(
     -------
     Solution
     """
+    if h is not None and tol is not None:
+        raise ValueError(f"give either h (element size) or tol (relative L2 error), not both: "
+                         f"got h = {h!r} and tol = {tol!r}")
+    lam = _check_lambda(lam)
     kw = dict(lam=lam, mu=mu, mu_odd=mu_odd, d0=d0, body_force=body_force, inner=inner,
               outer=outer, check_resonance=check_resonance, backend=backend)
-    lam = check_finite("lam", lam)
     if layer is None:
         layer = _default_layer(geometry, mu, lam)
     if tol is None:
@@ -467,9 +497,7 @@ def solve(
 def _solve_fixed(geometry, spec, degree, *, lam, mu, mu_odd, d0, body_force, inner, outer,
                  check_resonance, backend, estimate_error) -> Solution:
     t_start = time.perf_counter()
-    lam = check_finite("lam", lam)
-    if lam <= -1.0:
-        raise ValueError(f"lam must be > -1 (the operator loses ellipticity), got {lam!r}")
+    lam = _check_lambda(lam)
     mu_field = mu if callable(mu) else None
     mu = math.nan if mu_field is not None else check_finite("mu", mu)
     mu_odd = check_finite("mu_odd", mu_odd)
@@ -524,6 +552,7 @@ def _solve_fixed(geometry, spec, degree, *, lam, mu, mu_odd, d0, body_force, inn
         ui = ui + lu.solve(rhs - system.apply(ui))
         res = np.linalg.norm(system.apply(ui) - rhs)
     if not np.all(np.isfinite(ui)) or res > 1e-6 * scale:
+        lu.discard()  # its handle must not serve the next solve
         raise ResonanceError(
             f"the linear system is numerically singular: relative residual {res / scale:.2e} "
             f"after refinement (lam = {lam!r}, mu = {mu!r})"

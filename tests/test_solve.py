@@ -183,6 +183,9 @@ def test_screened_case_is_quiet_and_reports_no_resonance():
         (dict(h=-0.1), "h must be > 0"),
         (dict(h=5.0), "h must be <="),
         (dict(lam=-1.0), "lam"),
+        (dict(lam=1e12), r"lam must lie in \(-1, 1e\+08\]"),
+        (dict(lam=1e300), r"lam must lie in \(-1, 1e\+08\]"),
+        (dict(h=0.2, tol=1e-3), "not both: got h = 0.2 and tol = 0.001"),
         (dict(mu=float("nan")), "mu"),
         (dict(d0=float("inf")), "d0"),
         (dict(inner=lambda x: x[0]), "inner"),
@@ -256,3 +259,51 @@ def test_default_grading(monkeypatch, kw, expected):
     with pytest.raises(Stop):
         sf.solve(RING, **base)
     assert seen["grading"] == expected(seen["degree"])
+
+
+_HUGE_LAMBDA_SCRIPT = """
+import sys
+import numpy as np
+import screenfem as sf
+
+solve_mod = sys.modules["screenfem.solve"]
+ring = sf.Annulus(0.1, 1.0)
+kw = dict(mu=10.0, degree=2, h=0.2, check_resonance=False)
+fresh = sf.solve(ring, lam=1e8, **kw).dofs
+for lam in (1e300, 1e12):
+    try:
+        sf.solve(ring, lam=lam, **kw)
+    except ValueError as e:
+        assert "lam must lie in" in str(e), e
+    else:
+        raise AssertionError(f"lam = {lam} was accepted")
+# the same sequence past the bound (the guard lifted): a failed factorisation must
+# neither crash the process nor serve the next solve through a reused handle
+solve_mod.MAX_LAMBDA = float("inf")
+for _ in range(2):
+    try:
+        sf.solve(ring, lam=1e300, **kw)
+    except sf.ResonanceError:
+        pass
+    after = sf.solve(ring, lam=1e8, **kw).dofs
+    err = np.abs(after - fresh).max() / np.abs(fresh).max()
+    assert err <= 1e-12, err
+print("done")
+"""
+
+
+def test_huge_lambda_neither_crashes_nor_poisons_the_next_solve():
+    # issue 24: lam = 1e8 then 1e300 segfaulted inside PARDISO (11 of 11 runs), and
+    # 1e300 then 1e8 gave a residual of 1e47-1e66; in a subprocess, so that a
+    # segfault fails this test instead of ending pytest
+    import os
+    import subprocess
+    import sys
+
+    env = dict(os.environ)
+    root = os.path.dirname(os.path.dirname(sf.__file__))
+    env["PYTHONPATH"] = os.pathsep.join([root, env.get("PYTHONPATH", "")])
+    run = subprocess.run([sys.executable, "-c", _HUGE_LAMBDA_SCRIPT], env=env,
+                         capture_output=True, text=True, timeout=600)
+    assert run.returncode == 0, (run.returncode, run.stderr[-2000:])
+    assert "done" in run.stdout
