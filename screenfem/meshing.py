@@ -33,11 +33,13 @@ import io
 import math
 import os
 import tempfile
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from ._atomic import atomic_write_text
 from ._validate import check_positive
 from .geometry import Annulus, EllipticAnnulus, OutlineDomain, PerturbedAnnulus
 
@@ -235,7 +237,9 @@ def _outer_size(geometry) -> float:
     return float(getattr(geometry, "outer_size", getattr(geometry, "r_out", 1.0)))
 
 
-def _generate(geometry, spec: MeshSpec, path: Path):
+def _generate(geometry, spec: MeshSpec, path: Path | None):
+    """Mesh with gmsh; write the ``.msh`` to ``path`` (None: no file) and its
+    checksum next to it (:func:`_checksum_path`)."""
     gmsh = _import_gmsh()
     # interruptible=False: gmsh must not install its own SIGINT handler in a library.
     gmsh.initialize(readConfigFiles=False, interruptible=False)
@@ -266,15 +270,21 @@ def _generate(geometry, spec: MeshSpec, path: Path):
         gmsh.option.setNumber("Mesh.MshFileVersion", 4.1)
         gmsh.option.setNumber("Mesh.Binary", 1)  # exact coordinates: a cached mesh equals a fresh one
         gmsh.model.mesh.generate(2)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(suffix=".msh", dir=path.parent)
-        os.close(fd)
-        try:
-            gmsh.write(tmp)
-            os.replace(tmp, path)  # atomic: a reader never sees half a file
-        finally:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
+        if path is not None:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            fd, tmp = tempfile.mkstemp(suffix=".msh", dir=path.parent)
+            os.close(fd)
+            try:
+                gmsh.write(tmp)
+                digest = _sha256(Path(tmp))
+                os.replace(tmp, path)  # atomic: a reader never sees half a file
+                # then its checksum, atomically too: until it is there (or if
+                # another writer's mesh is in between) the entry reads as bad
+                # and is meshed again, never used unchecked
+                atomic_write_text(_checksum_path(path), f"{digest}  {path.name}\n")
+            finally:
+                if os.path.exists(tmp):
+                    os.unlink(tmp)
         return _arrays_from_gmsh(gmsh)
     finally:
         gmsh.finalize()
@@ -306,6 +316,34 @@ def _cache_path(geometry, spec: MeshSpec) -> Path:
             f"|v{_RECIPE_VERSION}|{gmsh.__version__}")
     digest = hashlib.sha1(desc.encode()).hexdigest()[:16]
     return mesh_cache_dir() / f"{type(geometry).__name__.lower()}-{digest}.msh"
+
+
+def _checksum_path(path: Path) -> Path:
+    """The sidecar holding the SHA-256 of the cached mesh ``path``."""
+    return path.with_name(path.name + ".sha256")
+
+
+def _sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def _cache_problem(path: Path) -> str | None:
+    """Why the cached mesh ``path`` cannot be used (None: its checksum matches)."""
+    try:
+        expected = _checksum_path(path).read_text().split()[0]
+    except (OSError, IndexError, UnicodeDecodeError):
+        return f"no valid checksum file {_checksum_path(path).name}"
+    try:
+        actual = _sha256(path)
+    except OSError as e:
+        return f"unreadable ({e})"
+    if actual != expected:
+        return f"SHA-256 {actual[:12]}… does not match the recorded {expected[:12]}…"
+    return None
 
 
 def _edge_keys(a, b, n):
@@ -458,12 +496,20 @@ def _mesh_order(geometry, spec: MeshSpec, use_disk: bool, order: int):
 @functools.lru_cache(maxsize=32)
 def _mesh_cached(geometry, spec: MeshSpec, use_disk: bool):
     path = _cache_path(geometry, spec)
-    if not (use_disk and path.exists()):
-        if not use_disk:
-            path = Path(tempfile.mkdtemp()) / path.name
-        points, tri6, lines = _generate(geometry, spec, path)
-        return _build(points, tri6, lines, path)
-    return _read(path)
+    if use_disk and path.exists():
+        # a corrupted entry (text in the binary file made meshio call sys.exit(1);
+        # a truncated one, reshape errors naming no file; a moved node was used
+        # silently) is detected by its checksum and meshed again
+        problem = _cache_problem(path)
+        if problem is None:
+            try:
+                return _read(path)
+            except (Exception, SystemExit) as e:  # meshio exits on some bad files
+                problem = f"unreadable ({type(e).__name__}: {e})"
+        warnings.warn(f"cached mesh {path} is corrupted ({problem}): meshing it again",
+                      RuntimeWarning, stacklevel=2)
+    points, tri6, lines = _generate(geometry, spec, path if use_disk else None)
+    return _build(points, tri6, lines, path)
 
 
 def mesh_geometry(geometry, h: float, *, grading: float = 1.0 / 3.0, layer: float = 0.0,
@@ -486,7 +532,10 @@ def mesh_geometry(geometry, h: float, *, grading: float = 1.0 / 3.0, layer: floa
         (21- and 28-node triangles, the same recipe; use with degree 5 and 6).
     cache : bool
         Reuse (and write) ``.msh`` files under :func:`mesh_cache_dir`, keyed by
-        geometry, resolution and gmsh version. Meshes are also memoised in-process.
+        geometry, resolution and gmsh version, each with a ``.msh.sha256``
+        checksum: an entry that does not match it (or has none) is meshed again
+        with a RuntimeWarning naming the file. ``False``: no file is written.
+        Meshes are also memoised in-process.
 
     Returns
     -------

@@ -1,7 +1,11 @@
 """gmsh meshes: curved nodes, named boundaries, grading, cache."""
 
+import importlib
+import re
 import subprocess
 import sys
+import tempfile
+import warnings
 
 import numpy as np
 import pytest
@@ -199,3 +203,78 @@ def test_degree_law_grading_beats_the_fixed_third_at_p6():
     law, third = _error_constant(6, None, hs), _error_constant(6, 1.0 / 3.0, hs)
     assert law < 0.4 * third
     assert law == pytest.approx(_error_constant(6, sf.grading_for(6), hs), rel=1e-12)
+
+
+def _fresh_mesh_caches():
+    from screenfem.meshing import _mesh_cached, _mesh_order
+
+    _mesh_cached.cache_clear()
+    _mesh_order.cache_clear()
+    importlib.import_module("screenfem.solve")._operators.cache_clear()
+    for name in ("_reduced", "_condensation", "_mixed_operators"):
+        getattr(importlib.import_module("screenfem.solve"), name).cache_clear()
+
+
+def _garbage(path):
+    data = path.read_bytes()
+    path.write_bytes(data[:len(data) // 2] + b"this is not a mesh\n" + data[len(data) // 2:])
+
+
+def _text_in_header(path):  # made meshio call sys.exit(1)
+    path.write_bytes(path.read_bytes().replace(b"$Nodes", b"$Nodes garbage text", 1))
+
+
+def _truncate(path):
+    path.write_bytes(path.read_bytes()[: path.stat().st_size // 2])
+
+
+def _move_interior_node(path):
+    import meshio
+
+    m = meshio.read(path)
+    r = np.hypot(m.points[:, 0], m.points[:, 1])
+    i = int(np.argmin(np.abs(r - 0.6)))  # well inside the annulus 0.25 < r < 1
+    m.points[i, :2] += 0.05
+    meshio.write(path, m, file_format="gmsh", binary=True)
+
+
+@pytest.mark.parametrize("corrupt", [_garbage, _text_in_header, _truncate, _move_interior_node])
+def test_corrupted_cache_entry_is_remeshed_with_a_warning(tmp_path, monkeypatch, corrupt):
+    # issue 24: text in a .msh made meshio call sys.exit(1), a truncated one gave a
+    # reshape error naming no file, a moved node was used silently
+    monkeypatch.setenv("SCREENFEM_MESH_CACHE", str(tmp_path))
+    geom = sf.Annulus(0.25, 1.0)
+    kw = dict(lam=3.0, mu=5.0, degree=2, h=0.3, check_resonance=False)
+    _fresh_mesh_caches()
+    clean = sf.solve(geom, **kw)
+    (path,) = tmp_path.glob("*.msh")
+    corrupt(path)
+    _fresh_mesh_caches()
+    with pytest.warns(RuntimeWarning, match=re.escape(str(path))):
+        got = sf.solve(geom, **kw)
+    np.testing.assert_array_equal(got.dofs, clean.dofs)
+    # the entry was rewritten: the next process reads it without a warning
+    _fresh_mesh_caches()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        again = sf.solve(geom, **kw)
+    np.testing.assert_array_equal(again.dofs, clean.dofs)
+    assert (tmp_path / (path.name + ".sha256")).exists()
+    _fresh_mesh_caches()
+
+
+def test_uncached_mesh_leaves_no_file(tmp_path, monkeypatch):
+    monkeypatch.setenv("SCREENFEM_MESH_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setenv("TMPDIR", str(tmp_path / "tmp"))
+    (tmp_path / "tmp").mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", None)  # re-read TMPDIR
+    from screenfem.meshing import _mesh_cached, _mesh_order
+
+    _mesh_cached.cache_clear()
+    _mesh_order.cache_clear()
+    mesh_geometry(sf.Annulus(0.25, 1.0), 0.3, cache=False)
+    mesh_geometry(sf.Annulus(0.3, 1.0), 0.3, cache=False)
+    assert not list((tmp_path / "tmp").iterdir())
+    assert not (tmp_path / "cache").exists()
+    _mesh_cached.cache_clear()
+    _mesh_order.cache_clear()
