@@ -65,6 +65,16 @@ class InflationData:
     after_path: str = ""
     pressure: float = math.nan
 
+    def __repr__(self) -> str:  # not the (N, 2) position arrays
+        c = ", ".join(f"{v:.6g}" for v in np.asarray(self.center, dtype=float).ravel())
+        files = f", before_path={self.before_path!r}, after_path={self.after_path!r}" \
+            if self.before_path or self.after_path else ""
+        return (f"InflationData(particles={len(self.ids)}, inflated_id={self.inflated_id}, "
+                f"r_in={self.r_in:.6g}, d0={self.d0:.6g}, r_out={self.r_out:.6g}"
+                f"{' (detected)' if self.r_out_detected else ''}, center=({c}), "
+                f"rattlers={int(np.count_nonzero(self.rattlers))}, pressure={self.pressure:.6g}"
+                f"{files})")
+
 
 def _sorted(snap):
     ids = snap.ids

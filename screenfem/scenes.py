@@ -46,6 +46,7 @@ Examples
 
 import ast
 import copy
+import difflib
 import enum
 import hashlib
 import json
@@ -139,7 +140,11 @@ class _Table:
         self.used.add(k)
         if k not in self.raw:
             if default is _REQUIRED:
-                raise SceneError(f"{self.key(k)}: missing; required{what} ({check.__doc__})")
+                # a misspelling of k (e.g. ``r_ni``) explains the missing key: say so
+                typos = [x for x in self.raw if x not in self.used
+                         and difflib.get_close_matches(x, [k], n=1)]
+                hint = "".join(f"; is {self.key(x)} a misspelling of {k}?" for x in typos)
+                raise SceneError(f"{self.key(k)}: missing; required{what} ({check.__doc__}){hint}")
             return default
         v = self.raw[k]
         try:
@@ -154,10 +159,13 @@ class _Table:
         return _Table(self.raw[k], self.key(k)) if k in self.raw else None
 
     def done(self, allowed=None):
+        """Raise on the first key not in ``allowed`` (default: the keys read), naming the closest."""
         allowed = sorted(self.used if allowed is None else allowed)
         for k in self.raw:
-            if k not in self.used:
-                raise SceneError(f"{self.key(k)}: unknown key; allowed: {', '.join(allowed)}")
+            if k not in allowed:
+                close = difflib.get_close_matches(k, allowed, n=1)
+                hint = f"did you mean {close[0]}? " if close else ""
+                raise SceneError(f"{self.key(k)}: unknown key; {hint}allowed: {', '.join(allowed)}")
 
 
 # Value checkers: each returns the converted value or raises ValueError; its
@@ -357,9 +365,14 @@ class Law:
     by_mu: bool = False  # the cases were given as law.mu (else law.kappa_tilde)
 
 
+_LAW_KEYS = frozenset({"lam", "nu", "kappa_tilde", "mu", "mu_r", "shells", "screened", "mu_odd",
+                       "d0"})
+
+
 def _law(t: _Table, r_in: float, r_out: float) -> Law:
     from .analytic import kappa_tilde_from_mu, lam_from_poisson, mu_from_kappa_tilde
 
+    t.done(_LAW_KEYS)  # first: a misspelled kappa_tilde is not "missing"
     if t.has("lam") and t.has("nu"):
         raise SceneError(f"law.lam = {_show(t.raw['lam'])} and law.nu = {_show(t.raw['nu'])}: "
                          "give one of lam and nu")
@@ -409,7 +422,6 @@ def _law(t: _Table, r_in: float, r_out: float) -> Law:
     law = Law(lam=lam, mus=mus, kappa_tildes=kts, mu_r=mu_r,
               mu_odd=t.get("mu_odd", _number, 0.0), d0=t.get("d0", _nonzero, 1.0),
               by_mu=given[0] == "mu")
-    t.done({"lam", "nu", "kappa_tilde", "mu", "mu_r", "shells", "screened", "mu_odd", "d0"})
     return law
 
 
@@ -424,12 +436,12 @@ class Solver:
 
 
 def _solver(t: _Table) -> Solver:
+    t.done({"field", "degree", "h", "tol"})
     if t.has("h") and t.has("tol"):
         raise SceneError(f"solver.h = {_show(t.raw['h'])} and solver.tol = "
                          f"{_show(t.raw['tol'])}: give one of h and tol")
     s = Solver(field=t.get("field", _boolean, False), degrees=t.get("degree", _listof(_degree), ()),
                hs=t.get("h", _listof(_positive), ()), tol=t.get("tol", _tol, None))
-    t.done({"field", "degree", "h", "tol"})
     return s
 
 
@@ -603,7 +615,9 @@ def scene_from_dict(data: dict, *, reduced: bool = False, overrides: dict | None
     top = _Table(data, "")
     for k in data:
         if k not in _SECTIONS:
-            raise SceneError(f"[{k}]: unknown section; allowed: {', '.join(_SECTIONS)}")
+            close = difflib.get_close_matches(k, list(_SECTIONS), n=1)
+            hint = f"did you mean [{close[0]}]? " if close else ""
+            raise SceneError(f"[{k}]: unknown section; {hint}allowed: {', '.join(_SECTIONS)}")
     red = data.get("reduced", {})
     if not isinstance(red, dict):
         raise SceneError(f"reduced = {_show(red)}: must be a table of \"section.key\" = value")

@@ -61,6 +61,30 @@ class Solution:
     factor_bytes: int = 0
     mixed: bool = False
 
+    def __repr__(self) -> str:
+        # the fields (mesh, basis, dofs) run to kilobytes: show what identifies the solution
+        geom = repr(self.geometry)
+        if len(geom) > 80:
+            geom = f"<{type(self.geometry).__name__}>"
+        mu = "mu(x)" if self.mu_field is not None else f"{self.mu:.6g}"
+        parts = [f"degree={self.degree}", f"ndofs={self.ndofs}", f"h={self.h:.4g}",
+                 f"lam={self.lam:.6g}", f"mu={mu}"]
+        if self.mu_odd:
+            parts.append(f"mu_odd={self.mu_odd:.6g}")
+        parts += [f"d0={self.d0:.4g}", f"geometry={geom}",
+                  f"elements={getattr(getattr(self.mesh, 't', None), 'shape', (0, '?'))[1]}"]
+        if self.mixed:
+            parts.append("mixed=True")
+        if self.backend:
+            parts.append(f"backend={self.backend!r}")
+        parts += [f"error_estimate={self.error_estimate:.3g}",
+                  f"amplification={self.amplification:.4g}"]
+        if self.timings:
+            stages = ", ".join(f"{k} {v:.3g}" for k, v in self.timings.items() if k != "total")
+            total = self.timings.get("total")
+            parts.append(f"timings=({'' if total is None else f'total {total:.3g} s: '}{stages})")
+        return f"Solution({', '.join(parts)})"
+
     @property
     def ndofs(self) -> int:
         """Total number of displacement DOFs (both components, Dirichlet ones included)."""

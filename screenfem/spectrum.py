@@ -32,6 +32,11 @@ class Spectrum:
     degree: int
     h: float
 
+    def __repr__(self) -> str:  # not the (2N, k) modes
+        ev = ", ".join(f"{v:.6g}" for v in np.asarray(self.eigenvalues).ravel())
+        return (f"Spectrum(eigenvalues=[{ev}], near={self.near:.6g}, lam={self.lam:.6g}, "
+                f"degree={self.degree}, h={self.h:.4g}, modes={np.shape(self.modes)})")
+
     def amplification(self, mu: float) -> float:
         """μ_n/|μ − μ_n| for the eigenvalue nearest to μ."""
         mu_n = self.eigenvalues[np.argmin(np.abs(self.eigenvalues - mu))]

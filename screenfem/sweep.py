@@ -132,24 +132,34 @@ def _progress(total: int):
     return TaskProgress(stream=sys.stdout)
 
 
+#: what a missing dask says (the command works in every shell, Windows' cmd included)
+MISSING_DASK = 'screenfem sweep needs dask.distributed: pip install "screenfem[sweep]"'
+
+
+def _distributed():
+    """``(dask, distributed)``, or an ImportError that gives the install command."""
+    try:
+        import dask
+        import distributed
+    except ImportError as e:
+        raise ImportError(f"{MISSING_DASK} ({e})", name=e.name) from e
+    return dask, distributed
+
+
 @contextlib.contextmanager
 def _client(scheduler: str | None, workers: int):
     """A :class:`distributed.Client` of ``scheduler`` or of an embedded LocalCluster."""
-    try:
-        import dask
-        from distributed import Client, LocalCluster
-    except ImportError as e:
-        raise ImportError("screenfem sweep needs dask.distributed: pip install 'screenfem[sweep]'"
-                          ) from e
+    dask, distributed = _distributed()
     if scheduler:
-        with Client(scheduler) as client:
+        with distributed.Client(scheduler) as client:
             yield client
         return
     # a task whose worker died is rescheduled up to allowed-failures times (the scheduler's
     # setting: here ours; on a real cluster the scheduler's own configuration)
     with dask.config.set({"distributed.scheduler.allowed-failures": RETRIES}), \
-            LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                         dashboard_address=None) as cluster, Client(cluster) as client:
+            distributed.LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                     dashboard_address=None) as cluster, \
+            distributed.Client(cluster) as client:
         yield client
 
 
@@ -160,8 +170,7 @@ def _default_workers(todo: int) -> int:
 
 def _compute(store, scene, todo, records, *, scheduler, workers, task, on_result, echo) -> tuple:
     """Run ``todo`` on the cluster; store each record as it completes. Returns (computed, lost)."""
-    from distributed import as_completed
-
+    as_completed = _distributed()[1].as_completed
     grid = scene.sweep.tasks()
     computed, lost, failed = 0, [], 0
     run = uuid.uuid4().hex[:8]

@@ -37,3 +37,7 @@ def test_inflation_dump_pair_from_result_round_trip(tmp_path):
     p_direct, p_file = profile_from_result(res, bins=12), profile_from_result(data, bins=12)
     np.testing.assert_array_equal(p_file.counts, p_direct.counts)
     np.testing.assert_allclose(p_file.d, p_direct.d, rtol=1e-12, atol=0)
+    # issue 22: a short repr (the dataclass one printed every position array)
+    text = repr(data)
+    assert len(text) < 300 and text.startswith(f"InflationData(particles={n}, inflated_id=18")
+    assert f"rattlers={int(res.rattlers.sum())}" in text and "array" not in text

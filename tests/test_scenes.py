@@ -32,10 +32,11 @@ def base(**sections):
 # --------------------------------------------------------------------------
 @pytest.mark.parametrize(("data", "expected"), [
     (base(solver={"degree": 7}), "solver.degree = 7: must be one of 1, 2, 3, 4, 5, 6"),
-    (base(solver={"degre": 2}), "solver.degre: unknown key; allowed: degree, field, h, tol"),
+    (base(solver={"degre": 2}),
+     "solver.degre: unknown key; did you mean degree? allowed: degree, field, h, tol"),
     ({**base(), "geometry": {**ANNULUS, "rout": 1.0}},
-     "geometry.rout: unknown key; allowed: center, kind, r_in, r_out"),
-    (base(solvers={}), "[solvers]: unknown section; allowed: scene, geometry"),
+     "geometry.rout: unknown key; did you mean r_out? allowed: center, kind, r_in, r_out"),
+    (base(solvers={}), "[solvers]: unknown section; did you mean [solver]? allowed: scene, geometry"),
     ({**base(), "geometry": {"kind": "square"}},
      'geometry.kind = "square": must be one of "annulus", "perturbed", "ellipse", "outline"'),
     ({**base(), "geometry": {"kind": "ellipse", "r_in": 0.1, "a": 1.0}},
@@ -74,6 +75,28 @@ def test_validation_errors_name_key_value_and_allowed(data, expected):
     with pytest.raises(SceneError) as e:
         scene_from_dict(data)
     assert expected in str(e.value)
+
+
+def test_misspelled_key_names_it_and_the_closest_allowed(tmp_path):
+    # issue 22: law.kapa_tilde used to give "law: missing; give exactly one of ..."
+    path = tmp_path / "typo.toml"
+    path.write_text('[geometry]\nkind = "annulus"\nr_in = 0.1\nr_out = 1.0\n\n'
+                    '[law]\nkapa_tilde = 6.2\n')
+    with pytest.raises(SceneError) as e:
+        load_scene(path)
+    assert str(e.value).startswith("law.kapa_tilde: unknown key; did you mean kappa_tilde?")
+    # a required key misspelled: the missing one and the misspelling are both named
+    with pytest.raises(SceneError) as e:
+        scene_from_dict(base(geometry={"kind": "annulus", "r_ni": 0.1, "r_out": 1.0}))
+    assert "geometry.r_in: missing" in str(e.value)
+    assert "is geometry.r_ni a misspelling of r_in?" in str(e.value)
+    # the misspelling is reported before the conflicts it may explain
+    with pytest.raises(SceneError, match=r"solver\.degre: unknown key; did you mean degree\?"):
+        scene_from_dict(base(solver={"h": 0.1, "tol": 1e-3, "degre": 2}))
+    # nothing close: no guess
+    with pytest.raises(SceneError) as e:
+        scene_from_dict(base(output={"zzz": 1}))
+    assert "did you mean" not in str(e.value)
 
 
 def test_bad_override_and_bad_toml(tmp_path):

@@ -68,3 +68,13 @@ def test_save_xdmf_round_trip(sol, tmp_path):
     m = meshio.read(path)
     pts = m.points[:, :2].T
     np.testing.assert_allclose(m.point_data["d"][:, :2].T, sol.displacement(pts), rtol=0, atol=1e-12)
+
+
+def test_repr_is_short_and_says_what_was_solved(sol):
+    # issue 22: the dataclass repr dumped the mesh and basis (~900 characters)
+    text = repr(sol)
+    assert len(text) < 400, text
+    for part in ("Solution(degree=3", f"ndofs={sol.ndofs}", "h=0.1", "error_estimate=",
+                 "timings=(total", "Annulus(r_in=0.1"):
+        assert part in text, part
+    assert "Number of" not in text and "basis" not in text

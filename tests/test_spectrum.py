@@ -59,6 +59,13 @@ def test_symmetric_load_is_blind_to_nonradial_modes_perturbed_geometry_is_not():
     assert growth.max() > 5, pert   # ~10 = the ratio of the two distances
 
 
+def test_spectrum_repr_is_short():
+    sp = sf.spectrum(RING, lam=LAM, near=MU, k=3, degree=1, h=0.3)
+    text = repr(sp)  # issue 22: not the (2N, k) modes
+    assert len(text) < 200 and text.startswith("Spectrum(eigenvalues=[")
+    assert f"modes={sp.modes.shape}" in text
+
+
 def test_spectrum_validation():
     with pytest.raises(ValueError, match="k must be"):
         sf.spectrum(RING, lam=LAM, near=MU, k=0, h=0.2)

@@ -50,13 +50,15 @@ def _parser() -> argparse.ArgumentParser:
                  description="Discrete-element simulation of frictional disks.")
     sub = ap.add_subparsers(dest="command", required=True, parser_class=_Parser)
     b = sub.add_parser("bench", help="particle-steps per second of the MD kernel")
-    b.add_argument("--n", type=_positive_int, default=4000, help="number of disks")
-    b.add_argument("--steps", type=_positive_int, default=1000, help="MD steps per repeat")
-    b.add_argument("--repeats", type=_positive_int, default=3, help="repeats (median reported)")
+    b.add_argument("--n", type=_positive_int, default=4000, help="number of disks (default %(default)s)")
+    b.add_argument("--steps", type=_positive_int, default=1000,
+                   help="MD steps per repeat (default %(default)s)")
+    b.add_argument("--repeats", type=_positive_int, default=3,
+                   help="repeats, the median reported (default %(default)s)")
     b.add_argument("--threads", type=_positive_int, default=None,
                    help="threads of the force kernel (default: NUMBA_NUM_THREADS if set, "
                    "else 1 = the serial kernel; 2 threads measured slower here)")
-    b.add_argument("--seed", type=int, default=0)
+    b.add_argument("--seed", type=int, default=0, help="seed of the random packing (default 0)")
     b.add_argument("--json", action="store_true", help="print one JSON object only")
     r = sub.add_parser("run", help="full protocol: compress, inflate (gated), deflate, fit")
     r.add_argument("--n", type=_positive_int, default=2000,
