@@ -39,5 +39,5 @@ def test_inflation_dump_pair_from_result_round_trip(tmp_path):
     np.testing.assert_allclose(p_file.d, p_direct.d, rtol=1e-12, atol=0)
     # issue 22: a short repr (the dataclass one printed every position array)
     text = repr(data)
-    assert len(text) < 300 and text.startswith(f"InflationData(particles={n}, inflated_id=18")
+    assert len(text) - len(a) - len(b) < 250 and text.startswith(f"InflationData(particles={n}, inflated_id=18")
     assert f"rattlers={int(res.rattlers.sum())}" in text and "array" not in text
