@@ -114,11 +114,18 @@ def profile_rho_exact(a, b, c, n, kind):
 
 
 def ar1_noise(rng, rho, shape):
-    """Unit-variance stationary AR(1) noise along the last axis; shape (..., n)."""
+    """Unit-variance stationary AR(1) noise along the last axis; shape (..., n).
+
+    ``rho`` is a scalar or an array of shape ``shape[:-1]`` (one ρ per series).
+    """
     xi = rng.standard_normal(shape)
     out = np.empty(shape)
     out[..., 0] = xi[..., 0]
-    s = math.sqrt(max(1.0 - rho * rho, 0.0))
+    if np.ndim(rho):
+        rho = np.asarray(rho, dtype=float)
+        s = np.sqrt(np.maximum(1.0 - rho * rho, 0.0))
+    else:
+        s = math.sqrt(max(1.0 - rho * rho, 0.0))
     for t in range(1, shape[-1]):
         out[..., t] = rho * out[..., t - 1] + s * xi[..., t]
     return out

@@ -41,12 +41,16 @@ Steps for ``"ar1"`` / ``"sectors"``:
    ℓ_p(0)), κ̃ = 0 being the elastic profile. Its small-sample null
    distribution (20 bins, ρ estimated, a maximum over m resonance intervals)
    is far from χ²₁, so the p-value is a **parametric bootstrap**: ``n_boot``
-   profiles simulated from the fitted elastic model (its ρ̂, ŝ; in sector
-   mode K sector profiles from which Σ̂ is re-estimated each time), each
-   refitted on the scan grid, p = (1 + #{T_b ≥ T})/(n_boot + 1). The maximum
-   over the resonance intervals is inside T_b, so no Šidák correction is
-   applied. The same test against d ≡ 0 is the no-signal check; the
-   one-parameter model is chosen when both p < ``alpha``.
+   profiles simulated from the elastic profile with the noise fitted with
+   the κ̃ model (ŝ and ρ̂ + (1 + 3ρ̂)/n; in sector mode K sector profiles
+   from which Σ̂ is re-estimated each time), each refitted on the scan grid,
+   p = (1 + #{T_b ≥ T})/(n_boot + 1). The maximum over the resonance
+   intervals is inside T_b, so no Šidák correction is applied. The same
+   test against d ≡ 0 is the no-signal check; the one-parameter model is
+   chosen when both **p ≤ alpha**: the Monte Carlo test whose level is α
+   when α(n_boot + 1) is an integer (at α = 0.01, n_boot = 199: T above all
+   but at most one T_b). Rejecting only for p < α, as before, gave the
+   level α/2 by construction (0.3 % / 0.2 % false "anomalous" at ρ = 0 / 0.5).
 3. **Intervals: profile likelihood, bootstrap-calibrated.**
    {κ̃ : 2(ℓ_p(κ̂) − ℓ_p(κ̃)) ≤ c_q}, with c_q the q-quantile (q = 0.683 and
    0.95) of the same statistic over ``n_boot`` profiles simulated from the
@@ -69,22 +73,36 @@ Calibration (``python examples/fit_calibration.py``, 20 bins, r_out/r_in =
 ``examples/figures/fit_calibration.json``, checked by
 ``tests/test_fit_calibration.py``). False "anomalous" on elastic data:
 
-=========  ==============  ==============  ==============
-ρ          independent     ar1 (α=0.05)    ar1 (α=0.01)
-=========  ==============  ==============  ==============
-0          0.3 % (α=.05)   4.5 %           0.3 %
-0.5        3.5 % (α=.05)   4.5 %           0.2 %
-0.8        21.2 % (α=.05)  6.5 %           1.2 %
-=========  ==============  ==============  ==============
+=========  ==============  ==============  ==============  ===================
+ρ          independent     ar1 (α=0.05)    ar1 (α=0.01)    ar1 (α=0.01, seeds)
+=========  ==============  ==============  ==============  ===================
+0          0.3 % (α=.05)   5.0 %           1.6 %           1.1 %
+0.5        3.5 % (α=.05)   5.0 %           0.7 %           1.0 %
+0.8        21.2 % (α=.05)  7.2 %           1.9 %           3.6 %
+=========  ==============  ==============  ==============  ===================
 
-(400 replicates at α = 0.05, 1000 at α = 0.01). The 68.3 % profile-
-likelihood interval of ``"ar1"`` covers the true κ̃ = 2.5 / 3.5 / 6.2 in
-57–78 % of 200 replicates for every ρ (95 %: 92.5–98.5 %), against 24–29 %
-(49–60 %) for the independent-bin fit at ρ = 0.8. At α = 0.01 the AR(1)
-test is conservative for ρ ≤ 0.5 (0.2–0.3 %, below α/2): the bootstrap
-null uses the bias-corrected ρ̂ of the signal fit. ``"sectors"`` (K = 8)
-is calibrated for ρ ≤ 0.5 (2.7 %, 5.3 % at α = 0.05) but not at ρ = 0.8
-(10.7 %, coverage 48–60 %), and its goodness of fit rejects 10–25 % of
+(400 replicates at α = 0.05, 1000 at α = 0.01; every fit with the default
+bootstrap ``seed=0``, except the last column: 1000 other profiles, the
+bootstrap seed varied per replicate.) With one bootstrap stream for all
+replicates the rate is the level *conditional* on that stream, whose
+spread at α = 0.01 and n_boot = 199 is large (the threshold is the second
+largest of 199 T_b: conditional level ~ Beta(2, 198), ±0.7 %); the last
+column is the unconditional level. **At ρ = 0.8 the α = 0.01 test is
+liberal (3.6 %)**: the null distribution of T widens with ρ and with the
+noise scale (its 99 % point is 8.6 at ŝ = 0.8σ against 9.3 at ŝ = σ) and
+ŝ of the κ̃ fit is biased low there (mean 0.88σ), which the plug-in
+bootstrap does not undo; with 999 replicates the conditional rates are
+0.2 % / 1.7 % / 2.8 %. Tried and not adopted (1000 null profiles each):
+a mean-unbiased ρ correction (0.5 + 3.5ρ̂)/n (no change), the null-fitted
+ρ (0.3 / 0.4 / 1.9 %), ŝ² scaled by n/(n − (1+ρ̂)/(1−ρ̂)) (2.8 → 2.7 % at
+ρ = 0.8), the fast double bootstrap (0.3 / 1.8 / 3.1 % with 999, and it
+cost power). The 68.3 % profile-likelihood interval of ``"ar1"`` covers
+the true κ̃ = 2.5 / 3.5 / 6.2 in 57–77 % of 200 replicates for every ρ
+(95 %: 92.5–98.5 %), against 24–29 % (49–60 %) for the independent-bin fit
+at ρ = 0.8. Detection at α = 0.01 (σ = 0.05): κ̃ = 6.2 in 95.5 / 72 / 93.5 %
+at ρ = 0 / 0.5 / 0.8, κ̃ = 2.5 in 36 / 5 / 1.5 %. ``"sectors"`` (K = 8) is
+calibrated for ρ ≤ 0.5 (4.7 %, 5.3 % at α = 0.05) but not at ρ = 0.8
+(12.0 %, coverage 48–60 %), and its goodness of fit rejects 5–23 % of
 correct models: it is an option, not the default.
 
 Degenerate input (NaN, fewer than 3 points, all-zero data, r outside
@@ -132,8 +150,8 @@ VERDICTS = ("response", "nonlinear", "collapsed", "unchecked")
 # Relative misfit change (~(1e-6 relative amplitude)²) below which two models tie.
 _ROUNDOFF = 1e-12
 _Q68 = 0.6826894921370859
-# Multiple of the AR(1) small-sample bias (1 + 3ρ)/n of ML ρ̂ added back in the null simulations.
-_RHO_BIAS = 1.0
+# (A, B): the small-sample bias (A + Bρ̂)/n of ML ρ̂ added back in the null simulations.
+_RHO_BIAS = (1.0, 3.0)
 
 
 class Branch(enum.Enum):
@@ -238,7 +256,7 @@ class KappaFit:
         absolute scale); "neither" when ``p_value_gof < gof_alpha``.
     gof_alpha : float
     n_boot : int
-        Bootstrap replicates used (0: asymptotic p-values and thresholds).
+        Bootstrap replicates of each simulation (0: asymptotic p-values and thresholds).
     verdict : str or None
         The gate's verdict (None without a gate).
     kappa_tilde_shell, r_in_shift, r_in_shell, d0_shell : float
@@ -539,10 +557,10 @@ def _vertex(x, y):
 def _grid_max(yt, mt, kts, iv, kind, n):
     """Max over the scan rows of ℓ_p for each replicate, refined by a parabola in κ̃.
 
-    Returns ``(f_best, k_best, q_best)``, each shape (B,): the grid maximum
-    refined by a parabola through N(ρ̂) at the best scan point and its two
-    neighbours of the same interval (ρ̂ held fixed), its κ̃, and the
-    quadratic form Q = N/(1 − ρ̂²) there.
+    Returns ``(f_best, k_best, q_best, rho_best)``, each shape (B,): the grid
+    maximum refined by a parabola through N(ρ̂) at the best scan point and its
+    two neighbours of the same interval (ρ̂ held fixed), its κ̃, the
+    quadratic form Q = N/(1 − ρ̂²) there, and that ρ̂.
     """
     # coarse ρ-profile everywhere, polished only at each replicate's best few scan points
     f, rho, a, b, c = _profile_rows(yt, mt, kind, n, newton=0)
@@ -568,7 +586,7 @@ def _grid_max(yt, mt, kts, iv, kind, n):
     if kind == "ar1":
         fv = fv + 0.5 * np.log1p(-rb * rb)
     better = fv > fbest
-    return np.where(better, fv, fbest), kv, np.where(better, nv, nn[:, 1]) / (1 - rb * rb)
+    return np.where(better, fv, fbest), kv, np.where(better, nv, nn[:, 1]) / (1 - rb * rb), rb
 
 
 class _Simulator:
@@ -583,6 +601,7 @@ class _Simulator:
         n = g.n
         if self.k == 0:
             noise = _gls.ar1_noise(rng, rho if g.kind == "ar1" else 0.0, (nrep, n))
+            scale = np.asarray(scale, dtype=float)[..., None] if np.ndim(scale) else scale
             return g.t(mean)[None, :] + scale * noise, None
         # sector mode: K i.i.d. sector profiles of covariance K s² Σ (their mean has s² Σ);
         # Σ̂_b is re-estimated from them exactly as from the data
@@ -603,19 +622,23 @@ class _Simulator:
 
 
 def _boot(gls, sim, rng, mean, scale, rho, cov_true, nrep, rows, kts, iv, extra):
-    """Bootstrap: (f_best (B,), f_extra (B, k), q_best (B,)) of replicates under `mean`."""
+    """Bootstrap: (f_best (B,), f_extra (B, k), q_best (B,), rho_best (B,)) of replicates.
+
+    Replicates are simulated under `mean` with noise scale `scale` and AR(1) `rho`
+    (scalars, or one value per replicate).
+    """
     yt, transform = sim.draw(rng, mean, scale, rho, cov_true, nrep)
     allrows = np.vstack([rows, extra])
     mt = gls.t(allrows) if transform is None else transform(allrows)
     ng = rows.shape[0]
     mg = mt[..., :ng, :]
-    fbest, _, qbest = _grid_max(yt, mg, kts, iv, gls.kind, gls.n)
-    fx, _, _, _, _ = _profile_rows(yt, mt[..., ng:, :], gls.kind, gls.n)
-    return fbest, fx, qbest
+    fbest, _, qbest, rbest = _grid_max(yt, mg, kts, iv, gls.kind, gls.n)
+    fx, rx, _, _, _ = _profile_rows(yt, mt[..., ng:, :], gls.kind, gls.n)
+    return fbest, fx, qbest, rbest, rx
 
 
 def _observed_grid_stat(gls, rows_t, kts, iv, extra_t):
-    fbest, _, qbest = _grid_max(gls.y[None], rows_t, kts, iv, gls.kind, gls.n)
+    fbest, _, qbest, _ = _grid_max(gls.y[None], rows_t, kts, iv, gls.kind, gls.n)
     fx, _, _, _, _ = _profile_rows(gls.y[None], extra_t, gls.kind, gls.n)
     return float(fbest[0]), fx[0], float(qbest[0])
 
@@ -636,6 +659,11 @@ def _gof_ar1(gls, m):
     res = optimize.minimize_scalar(neg, bounds=(_gls.RHO_MIN, _gls.RHO_MAX), method="bounded")
     rho = float(res.x)
     return max(a - 2 * rho * b + rho * rho * c, 0.0) / (1.0 - rho * rho)
+
+
+def _rejects(p, alpha):
+    """Monte Carlo test decision p ≤ α (exact level α when α (n_boot + 1) is an integer)."""
+    return p <= alpha * (1.0 + 1e-9)
 
 
 def _boot_p(t_obs, t_boot):
@@ -795,21 +823,25 @@ def _gls_fit(gls, *, kappa_tilde_max, n_scan, max_refine, n_boot, seed, sectors_
         t_zero_obs = 2.0 * (fb_obs - fx_obs[1])
         # The nulls are simulated with the noise fitted alongside the signal model: fitted
         # under the null itself, a real signal is taken for correlated noise (ρ̂ → 0.9+, ŝ as
-        # large as the signal) and the test loses all power. ML ρ̂ is biased low by about
-        # (1 + 3ρ)/n (the AR(1) small-sample bias), which would make the test liberal:
-        # the simulation uses the bias-corrected value.
+        # large as the signal). ML ρ̂ of the κ̃ fit is biased low (measured on the 20-bin
+        # calibration profiles: −0.023, −0.098, −0.126 at ρ = 0, 0.5, 0.8): the simulation
+        # uses ρ̂ + (A + Bρ̂)/n, _RHO_BIAS = (A, B) = (1, 3), the AR(1) bias with a fitted
+        # mean. (Measured: (0.5, 3.5), mean-unbiased at all three ρ, moves P(p ≤ 0.05) by
+        # ≤ 0.4 % (3.1 → 3.1 % at ρ = 0, 7.2 → 7.6 % at ρ = 0.8); the plug-in ρ is not what
+        # limits the calibration, see the module docstring.)
         r1 = rho_hat if gls.kind == "ar1" else 0.0
+        s_null = out["scale"]
         if gls.kind == "ar1":
-            r1 = min(max(r1 + _RHO_BIAS * (1.0 + 3.0 * r1) / n, _gls.RHO_MIN), 0.98)
+            r1 = min(max(r1 + (_RHO_BIAS[0] + _RHO_BIAS[1] * r1) / n, _gls.RHO_MIN), 0.98)
         if lr_el > floor:
-            fb, fx, _ = _boot(gls, sim, rng, m_el, out["scale"], r1, cov_abs, n_boot, rows, kts,
-                              iv, extra[:1])  # fmt: skip
+            fb, fx, _, _, _ = _boot(gls, sim, rng, m_el, s_null, r1, cov_abs, n_boot, rows,
+                                     kts, iv, extra[:1])  # fmt: skip
             out["p_el"] = _boot_p(t_el_obs, 2.0 * (fb - fx[:, 0]))
         else:
             out["p_el"] = 1.0
-        if lr_zero > 0 and out["p_el"] < alpha:
-            fb, fx, _ = _boot(gls, sim, rng, m_zero, out["scale"], r1, cov_abs, n_boot, rows, kts,
-                              iv, extra[1:2])  # fmt: skip
+        if lr_zero > 0 and _rejects(out["p_el"], alpha):
+            fb, fx, _, _, _ = _boot(gls, sim, rng, m_zero, s_null, r1, cov_abs, n_boot, rows,
+                                     kts, iv, extra[1:2])  # fmt: skip
             out["p_zero"] = _boot_p(t_zero_obs, 2.0 * (fb - fx[:, 0]))
         elif lr_zero > 0:  # the decision is "elastic" anyway: the asymptotic value
             out["p_zero"] = _sidak(p_zero_raw, n_trials)
@@ -818,8 +850,8 @@ def _gls_fit(gls, *, kappa_tilde_max, n_scan, max_refine, n_boot, seed, sectors_
         # interval thresholds: the LR at the true κ̃ for profiles simulated at κ̂
         # simulated at the fitted scale ŝ (the model is nonlinear in κ̃: the LR depends on it)
         s_sim = out["scale"]
-        fb, fx, qb = _boot(gls, sim, rng, m_hat, s_sim, rho_hat, cov_abs, n_boot, rows, kts,
-                           iv, extra[2:3])  # fmt: skip
+        fb, fx, qb, _, _ = _boot(gls, sim, rng, m_hat, s_sim, rho_hat, cov_abs, n_boot, rows,
+                              kts, iv, extra[2:3])  # fmt: skip
         qb = qb / s_sim**2  # χ² distribution for unit scale (the goodness of fit)
         lr_b = 2.0 * (fb - fx[:, 0])
         lr_b = lr_b[np.isfinite(lr_b)]
@@ -1039,7 +1071,7 @@ def fit_kappa(
         alpha=alpha,
     )  # fmt: skip
     k_hat = g["k_hat"]
-    chosen = g["p_el"] < alpha and g["p_zero"] < alpha
+    chosen = _rejects(g["p_el"], alpha) and _rejects(g["p_zero"], alpha)
     half = 0.5 * (g["hi68"] - g["lo68"])
     # goodness of fit of the best one-parameter fit (it nests elastic), errors as absolute:
     # "neither" when no member of the family fits

@@ -79,7 +79,7 @@ def simulate(rng, kt, rho, sigma, noise_kind="flat", n_sectors=8, weighted=True)
 
 
 def calibrate(kt, rho, *, noise, n_rep, seed, alpha=0.05, sigma=0.05, noise_kind="flat",
-              weighted=True, n_boot=None, n_sectors=8):  # fmt: skip
+              weighted=True, n_boot=None, n_sectors=8, vary_boot_seed=False):  # fmt: skip
     """Fit ``n_rep`` synthetic profiles; rates of each outcome and interval coverage.
 
     Parameters
@@ -95,6 +95,12 @@ def calibrate(kt, rho, *, noise, n_rep, seed, alpha=0.05, sigma=0.05, noise_kind
         Level of the model choice.
     n_boot : int, optional
         Bootstrap replicates of each fit (default: that of fit_kappa).
+    vary_boot_seed : bool
+        Give each fit its own bootstrap seed (drawn from the same generator):
+        the rates are then the unconditional level. Default False: every fit
+        uses fit_kappa's default seed, so the rates are conditional on that one
+        bootstrap stream (at α = 0.01, n_boot = 199 that conditional level
+        scatters by about ±0.7 % around the unconditional one).
 
     Returns
     -------
@@ -112,6 +118,8 @@ def calibrate(kt, rho, *, noise, n_rep, seed, alpha=0.05, sigma=0.05, noise_kind
         r, d, kw = simulate(rng, kt, rho, sigma, noise_kind, n_sectors, weighted)
         if noise_kind != "sectors":
             kw["noise"] = noise
+        if vary_boot_seed:
+            kw["seed"] = int(rng.integers(2**31))
         f = fit_kappa(r, d, r_in=r_in, r_out=r_out, alpha=alpha, **kw, **extra)
         models.append(f.model)
         c68 += f.kappa_tilde_lo <= kt <= f.kappa_tilde_hi
@@ -128,6 +136,7 @@ def calibrate(kt, rho, *, noise, n_rep, seed, alpha=0.05, sigma=0.05, noise_kind
         "alpha": alpha,
         "n_rep": n_rep,
         "seed": seed,
+        "vary_boot_seed": vary_boot_seed,
         "rate_anomalous": float(np.mean(m == "anomalous")),
         "rate_elastic": float(np.mean(m == "elastic")),
         "rate_neither": float(np.mean(m == "neither")),

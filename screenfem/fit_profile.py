@@ -11,9 +11,11 @@ Method
 ------
 * **Noise model.** ``noise="ar1"`` (GLS with an AR(1) correlation of
   neighbouring bins, fitted): in the calibration study its false-"anomalous"
-  rate stays within [α/2, 2α] at α = 0.05 for ρ = 0, 0.5, 0.8 and its
-  68.3 % intervals cover 57–78 %, and its goodness-of-fit test rejects a
-  true model in ≤ 0.4 % of the replicates. ``noise="sectors"`` (the bin
+  rate stays within [α/2, 2α] at α = 0.05 for ρ = 0, 0.5, 0.8 (5.0 / 5.0 /
+  7.2 %) and, with the bootstrap seed varied, at α = 0.01 for ρ ≤ 0.5
+  (1.1 / 1.0 %) but not at ρ = 0.8 (3.6 %: liberal, see
+  :mod:`screenfem.fit`); its 68.3 % intervals cover 57–77 %, and its
+  goodness-of-fit test rejects a true model in ≤ 0.4 % of the replicates. ``noise="sectors"`` (the bin
   covariance from the K angular sectors of the profile, shrunk to AR(1))
   is available, and its model choice is calibrated, but with K = 8 its
   goodness-of-fit test is not (it called 10–25 % of correct synthetic

@@ -24,10 +24,19 @@ def _in_band(rate, alpha):
     return alpha / 2 <= rate <= 2 * alpha
 
 
+def test_monte_carlo_test_rejects_at_p_equal_alpha():
+    # p = (1 + k)/(n_boot + 1) is the Monte Carlo test of level α only with "reject iff p ≤ α"
+    # (α (n_boot + 1) an integer); "p < α" has level α/2 at α = 0.01, n_boot = 199
+    from screenfem.fit import _rejects
+
+    assert _rejects(2 / 200, 0.01) and _rejects(10 / 200, 0.05)
+    assert not _rejects(3 / 200, 0.01) and not _rejects(11 / 200, 0.05)
+
+
 @pytest.mark.parametrize(("rho", "seed"), [(0.5, 101), (0.8, 102)])
 def test_false_anomalous_rate_ar1_default(rho, seed):
     res = calibrate(0.0, rho, noise="ar1", n_rep=200, seed=seed, alpha=ALPHA)
-    # measured 0.050 / 0.050 with these seeds (200 replicates each)
+    # in [α/2, 2α] with these seeds (200 replicates each)
     assert _in_band(res["rate_anomalous"], ALPHA), res
     assert res["rate_neither"] <= 0.02, res  # the goodness of fit does not reject a true model
 
@@ -96,7 +105,28 @@ def test_pure_noise_is_not_anomalous():
 @pytest.mark.slow
 @pytest.mark.parametrize("rho", [0.0, 0.5, 0.8])
 def test_false_anomalous_rate_alpha_001_slow(rho):
+    # every fit with the default bootstrap seed: the level conditional on that stream
+    # (first 1000 replicates: 0.005 / 0.013 / 0.014; with "reject iff p < α": 0.001 / 0.001 /
+    # 0.008)
     res = calibrate(0.0, rho, noise="ar1", n_rep=2000, seed=200 + int(10 * rho), alpha=0.01)
+    assert _in_band(res["rate_anomalous"], 0.01), res
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("rho", [0.0, 0.5])
+def test_false_anomalous_rate_alpha_001_boot_seeds_varied_slow(rho):
+    # the unconditional level (measured 0.011 / 0.010 with other seeds, 1000 replicates)
+    res = calibrate(0.0, rho, noise="ar1", n_rep=1000, seed=400 + int(10 * rho), alpha=0.01,
+                    vary_boot_seed=True)  # fmt: skip
+    assert _in_band(res["rate_anomalous"], 0.01), res
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="ar1 liberal at rho = 0.8, alpha = 0.01 once the "
+                   "bootstrap seed is varied (measured 0.036): s-hat of the kappa fit is biased "
+                   "low there and the LR null widens with the noise scale")
+def test_false_anomalous_rate_alpha_001_rho_08_known_limitation():
+    res = calibrate(0.0, 0.8, noise="ar1", n_rep=1000, seed=408, alpha=0.01, vary_boot_seed=True)
     assert _in_band(res["rate_anomalous"], 0.01), res
 
 
