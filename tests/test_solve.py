@@ -264,9 +264,10 @@ def test_default_grading(monkeypatch, kw, expected):
 _HUGE_LAMBDA_SCRIPT = """
 import sys
 import numpy as np
+import importlib
 import screenfem as sf
 
-solve_mod = sys.modules["screenfem.solve"]
+solve_mod = importlib.import_module("screenfem.solve")  # the module (sf.solve is the function)
 ring = sf.Annulus(0.1, 1.0)
 kw = dict(mu=10.0, degree=2, h=0.2, check_resonance=False)
 fresh = sf.solve(ring, lam=1e8, **kw).dofs
