@@ -35,3 +35,29 @@ def atomic_write_text(path, text: str) -> None:
     """Write ``text`` to ``path`` atomically."""
     with atomic_open(path) as f:
         f.write(text)
+
+
+def strict(obj):
+    """``obj`` with every non-finite float (and numpy scalar) made JSON-safe: NaN/inf → None."""
+    import math
+
+    import numpy as np
+
+    if isinstance(obj, dict):
+        return {str(k): strict(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [strict(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return strict(obj.tolist())
+    if isinstance(obj, np.generic):
+        obj = obj.item()
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
+
+
+def write_json(path, data, indent: int | None = 1) -> None:
+    """Write ``data`` as strict JSON (no NaN: null) atomically."""
+    import json
+
+    atomic_write_text(path, json.dumps(strict(data), indent=indent, allow_nan=False))

@@ -10,14 +10,13 @@ The inputs are duck-typed (the attributes of ``InflationResult`` /
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from ._atomic import atomic_write_text
+from ._atomic import write_json
 from .profiles import RadialProfile, profile_from_result
 
 __all__ = ["Analysis", "analyse", "choose_branch", "gate_from_positions", "plot_analysis",
@@ -229,7 +228,7 @@ def write_analysis(out_dir, analysis: Analysis, *, title: str = "") -> dict:
     out.mkdir(parents=True, exist_ok=True)
     paths = {"profile": out / "profile.json", "fit": out / "fit.json",
              "figure": out / "profile.png"}
-    atomic_write_text(paths["profile"], json.dumps(analysis.profile_dict(), indent=1))
-    atomic_write_text(paths["fit"], json.dumps(analysis.fit_dict(), indent=1))
+    write_json(paths["profile"], analysis.profile_dict())
+    write_json(paths["fit"], analysis.fit_dict())
     plot_analysis(paths["figure"], analysis, title=title)
     return {k: str(v) for k, v in paths.items()}

@@ -257,3 +257,12 @@ def test_resume_checks_the_runs_identity(good_run, tmp_path, capsys):
     with pytest.raises(ValueError, match="belongs to seed 3, not seed 4"):
         compress(random_packing(80, seed=4), ProtocolParams(pressure=2e-6), checkpoint=ckpt,
                  resume=True)
+
+
+def test_run_outputs_are_strict_json(good_run):
+    # no NaN or Infinity tokens: every JSON of a run parses with a strict parser
+    def refuse(token):
+        raise ValueError(f"non-strict JSON token {token}")
+
+    for name in ("summary.json", "profile.json", "fit.json"):
+        json.loads((good_run / name).read_text(), parse_constant=refuse)

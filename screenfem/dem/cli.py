@@ -238,7 +238,7 @@ def _first_compile_note() -> None:
 
 def _finish_run(args, compressed, inflation, params: dict, timings: dict) -> dict:
     """Profile, fit, figure, dumps and summary.json of a finished run."""
-    from screenfem._atomic import atomic_write_text
+    from screenfem._atomic import write_json
     from screenfem.inflation_io import write_inflation_dumps
     from screenfem.pipeline import analyse, write_analysis
 
@@ -258,7 +258,7 @@ def _finish_run(args, compressed, inflation, params: dict, timings: dict) -> dic
                "check": inflation.check.to_dict(), "model": fit.model,
                "kappa_tilde": _finite(fit.kappa_tilde), "fit": fit.to_dict(),
                "rattlers": int(compressed.rattlers.sum()), **timings, "params": params}
-    atomic_write_text(os.path.join(args.out, "summary.json"), json.dumps(summary, indent=1))
+    write_json(os.path.join(args.out, "summary.json"), summary)
     return summary
 
 

@@ -11,7 +11,6 @@ every rung below it, is a ``"response"`` and stays within
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import subprocess
@@ -208,9 +207,9 @@ def git_commit() -> str | None:
 
 def save_ladder(path, ladder: InflationLadder, **extra) -> None:
     """Write the ladder as JSON (atomic), with ``extra`` keys (command, seed, commit)."""
-    from screenfem._atomic import atomic_write_text
+    from screenfem._atomic import write_json
 
-    atomic_write_text(path, json.dumps({**ladder.to_dict(), **extra}, indent=1))
+    write_json(path, {**ladder.to_dict(), **extra})
 
 
 def plot_ladder(ladder: InflationLadder, path) -> None:
