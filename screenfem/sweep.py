@@ -260,6 +260,12 @@ def run_sweep(scene, out_dir, *, scheduler: str | None = None, workers: int | No
         raise SceneError(f"[sweep]: grid point {dup} appears twice; list each value once")
     out = Path(out_dir)
     store = Store(out, protocol_hash(scene))
+    try:  # workers compiling numba's cache at once can corrupt it: compile here, once
+        from .dem._lazy import warm_kernels
+
+        warm_kernels()
+    except ImportError:
+        pass  # no numba: the tasks report it
     records = {}
     for p in grid:
         rec = store.read(task_name(p))
