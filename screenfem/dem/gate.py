@@ -322,20 +322,9 @@ def contact_state(positions, radii, *, center, r_out: float, friction: float = 0
     # wall terms: centre–wall distance r_i − δ_w times the Hertz force (R = r_i)
     vir += float(np.sum((r[wall] - dw[wall]) * dw[wall] * np.sqrt(r[wall] * dw[wall])))
     pressure = vir / (2.0 * math.pi * r_out**2)
-    # rattlers: fewer than the stable minimum of contacts, removed iteratively
-    need = 2 if friction > 0 else 3
-    n = x.shape[0]
-    ratt = np.zeros(n, dtype=bool)
-    wz = np.bincount(wall, minlength=n)
-    while True:
-        live = ~ratt[pairs[:, 0]] & ~ratt[pairs[:, 1]]
-        z = wz + np.bincount(pairs[live].ravel(), minlength=n)
-        new = ~ratt & (z < need)
-        if not new.any():
-            break
-        ratt |= new
-    n_live = int(np.count_nonzero(~ratt))
-    if not n_live:
-        return pairs, pressure, 0.0, 0.0
-    npp, nw = int(np.count_nonzero(live)), int(np.count_nonzero(~ratt[wall]))
-    return pairs, pressure, (2 * npp + nw) / n_live, (2 * npp + 2 * nw) / n_live
+    from screenfem.dem.results import coordination_of, rattlers_of
+
+    # rattlers as for the DEM's own network: fewer than the stable minimum of contacts
+    ratt = rattlers_of(pairs, wall, x.shape[0], 2 if friction > 0 else 3)
+    return (pairs, pressure, coordination_of(pairs, wall, ratt),
+            coordination_of(pairs, wall, ratt, wall_weight=2))

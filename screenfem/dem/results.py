@@ -24,11 +24,16 @@ def find_rattlers(net: ContactNetwork, n: int, min_contacts: int) -> np.ndarray:
 
     Walls count as contacts.  Returns a bool mask (N,).
     """
+    return rattlers_of(net.pairs, net.wall_disks, n, min_contacts)
+
+
+def rattlers_of(pairs: np.ndarray, wall_disks: np.ndarray, n: int, min_contacts: int) -> np.ndarray:
+    """:func:`find_rattlers` from touching pairs (M, 2) and wall-touching disks (W,)."""
     rattler = np.zeros(n, dtype=bool)
-    wall_z = np.bincount(net.wall_disks, minlength=n)
+    wall_z = np.bincount(wall_disks, minlength=n)
     while True:
-        live = ~rattler[net.pairs[:, 0]] & ~rattler[net.pairs[:, 1]]
-        z = wall_z + np.bincount(net.pairs[live].ravel(), minlength=n)
+        live = ~rattler[pairs[:, 0]] & ~rattler[pairs[:, 1]]
+        z = wall_z + np.bincount(pairs[live].ravel(), minlength=n)
         new = ~rattler & (z < min_contacts)
         if not new.any():
             return rattler
@@ -44,11 +49,17 @@ def mean_coordination(net: ContactNetwork, rattlers: np.ndarray, wall_weight: in
     the wall (a wall contact constrains its disk as fully as a contact with
     an immobile disk, and is not shared).
     """
-    live = ~rattlers[net.pairs[:, 0]] & ~rattlers[net.pairs[:, 1]]
+    return coordination_of(net.pairs, net.wall_disks, rattlers, wall_weight)
+
+
+def coordination_of(pairs: np.ndarray, wall_disks: np.ndarray, rattlers: np.ndarray,
+                    wall_weight: int = 1) -> float:
+    """:func:`mean_coordination` from touching pairs (M, 2) and wall-touching disks (W,)."""
+    live = ~rattlers[pairs[:, 0]] & ~rattlers[pairs[:, 1]]
     n_live = int(np.count_nonzero(~rattlers))
     if n_live == 0:
         return 0.0
-    wall = int(np.count_nonzero(~rattlers[net.wall_disks]))
+    wall = int(np.count_nonzero(~rattlers[wall_disks]))
     return float((2 * int(np.count_nonzero(live)) + wall_weight * wall) / n_live)
 
 
